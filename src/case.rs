@@ -1,0 +1,550 @@
+//! Case files: the TOML schema, and its validation into a [`Case`] with clear
+//! errors.
+//!
+//! Every value is SI (m, kg, s, Pa). Unknown keys are rejected, so a typo
+//! never silently falls back to a default. Each error names the key and says
+//! how to fix it; the CLI turns it into exit code 2.
+
+use serde::Deserialize;
+use std::fmt;
+use std::path::Path;
+
+/// A problem with a case file: which key, what is wrong, and how to fix it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CaseError {
+    /// Dotted path of the offending key, e.g. `material[0].density`.
+    pub key: String,
+    /// What is wrong with it.
+    pub problem: String,
+    /// What the user should do instead.
+    pub fix: String,
+}
+
+impl CaseError {
+    /// Builds an error for `key`.
+    pub fn new(key: impl Into<String>, problem: impl Into<String>, fix: impl Into<String>) -> Self {
+        Self { key: key.into(), problem: problem.into(), fix: fix.into() }
+    }
+}
+
+impl fmt::Display for CaseError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "case error at `{}`: {}\n  fix: {}", self.key, self.problem, self.fix)
+    }
+}
+
+impl std::error::Error for CaseError {}
+
+/// What a face of the domain box does to particles.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Face {
+    /// A rigid plane: Hertz contact with R* = r and the particle's own modulus.
+    #[default]
+    Wall,
+    /// Particles that cross it leave the simulation (counted as lost).
+    Open,
+    /// Joined to the opposite face (x and y only; both faces must say so).
+    Periodic,
+}
+
+/// Boundary behaviour of the six faces of the domain box.
+#[derive(Debug, Clone, Copy, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct Boundaries {
+    /// Face at x = min.x.
+    #[serde(default)]
+    pub x_min: Face,
+    /// Face at x = max.x.
+    #[serde(default)]
+    pub x_max: Face,
+    /// Face at y = min.y.
+    #[serde(default)]
+    pub y_min: Face,
+    /// Face at y = max.y.
+    #[serde(default)]
+    pub y_max: Face,
+    /// Face at z = min.z (the floor when gravity is along -z).
+    #[serde(default)]
+    pub z_min: Face,
+    /// Face at z = max.z.
+    #[serde(default)]
+    pub z_max: Face,
+}
+
+impl Boundaries {
+    /// The (min, max) faces of `axis` (0 = x, 1 = y, 2 = z).
+    pub fn axis(&self, axis: usize) -> (Face, Face) {
+        match axis {
+            0 => (self.x_min, self.x_max),
+            1 => (self.y_min, self.y_max),
+            _ => (self.z_min, self.z_max),
+        }
+    }
+
+    /// Whether `axis` is periodic.
+    pub fn periodic(&self, axis: usize) -> bool {
+        self.axis(axis).0 == Face::Periodic
+    }
+}
+
+/// `[domain]`: the simulation box.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DomainSpec {
+    /// Lower corner, m.
+    pub min: [f64; 3],
+    /// Upper corner, m.
+    pub max: [f64; 3],
+    /// What each face does.
+    #[serde(default)]
+    pub boundaries: Boundaries,
+}
+
+/// `[fluid]`: the fluid the particles move in.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FluidSpec {
+    /// Dynamic viscosity, Pa s. Zero switches Stokes drag off (inviscid).
+    pub viscosity: f64,
+    /// Fluid density, kg/m^3. Given: buoyancy acts; absent: none (the paper).
+    pub density: Option<f64>,
+    /// Two-way coupling to a fluid grid. Only `false` (fluid at rest) exists
+    /// in this version.
+    #[serde(default)]
+    pub coupling: bool,
+}
+
+/// `[[material]]`: a particle material.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MaterialSpec {
+    /// Name that particle blocks refer to.
+    pub name: String,
+    /// Solid density, kg/m^3.
+    pub density: f64,
+    /// Effective modulus E, Pa, in the paper's law F = E sqrt(R*) h^(3/2)
+    /// (E = 4/3 E* of the textbook Hertz law).
+    pub modulus: f64,
+    /// Coefficient of normal restitution in (0, 1]. Absent or 1: undamped
+    /// (the paper). Below 1: viscoelastic damping calibrated to give exactly
+    /// this restitution at any impact speed.
+    pub restitution: Option<f64>,
+}
+
+/// A particle size distribution (diameters, m).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(tag = "distribution", rename_all = "snake_case", deny_unknown_fields)]
+pub enum SizeSpec {
+    /// Every particle has this diameter.
+    Monodisperse {
+        /// Diameter, m.
+        diameter: f64,
+    },
+    /// Diameters uniform in [min, max].
+    Uniform {
+        /// Smallest diameter, m.
+        min: f64,
+        /// Largest diameter, m.
+        max: f64,
+    },
+    /// ln(d) normal with median `median` and standard deviation `sigma`,
+    /// truncated to [min, max] when given.
+    LogNormal {
+        /// Median diameter, m.
+        median: f64,
+        /// Standard deviation of ln(d), dimensionless.
+        sigma: f64,
+        /// Smallest diameter kept, m (default median / 10).
+        min: Option<f64>,
+        /// Largest diameter kept, m (default median * 10).
+        max: Option<f64>,
+    },
+}
+
+/// `[[particles]]`: one block of particles, laid out in one of four ways.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(tag = "layout", rename_all = "snake_case", deny_unknown_fields)]
+pub enum ParticleBlock {
+    /// Particles at given centres.
+    Explicit {
+        /// Material name.
+        material: String,
+        /// Diameter of every particle, m.
+        diameter: f64,
+        /// Centres, m.
+        positions: Vec<[f64; 3]>,
+        /// Initial velocities, m/s (default at rest).
+        velocities: Option<Vec<[f64; 3]>>,
+    },
+    /// A vertical stack: centres at `base + i * spacing * z`, i = 0..count.
+    Column {
+        /// Material name.
+        material: String,
+        /// Diameter, m.
+        diameter: f64,
+        /// Centre of the lowest particle, m.
+        base: [f64; 3],
+        /// Centre-to-centre distance, m.
+        spacing: f64,
+        /// Number of particles.
+        count: usize,
+    },
+    /// A simple cubic lattice with optional random lateral jitter.
+    Lattice {
+        /// Material name.
+        material: String,
+        /// Diameter, m.
+        diameter: f64,
+        /// Centre of the first particle, m.
+        origin: [f64; 3],
+        /// Lattice spacing, m.
+        spacing: f64,
+        /// Particles along x, y, z.
+        counts: [usize; 3],
+        /// Uniform random lateral (x, y) displacement in +-jitter * diameter.
+        #[serde(default)]
+        jitter: f64,
+        /// Seed of the jitter.
+        #[serde(default)]
+        seed: u64,
+    },
+    /// Random sequential placement without overlap inside a region (a loose
+    /// fill), sizes drawn from a distribution.
+    RandomFill {
+        /// Material name.
+        material: String,
+        /// Size distribution.
+        size: SizeSpec,
+        /// Lower corner of the fill region, m.
+        region_min: [f64; 3],
+        /// Upper corner of the fill region, m.
+        region_max: [f64; 3],
+        /// Number of particles.
+        count: usize,
+        /// Seed of the placement and the sizes.
+        #[serde(default)]
+        seed: u64,
+    },
+}
+
+/// The time step: `"auto"` or a fixed value in seconds.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(untagged)]
+pub enum TimeStepSpec {
+    /// A fixed step, s.
+    Fixed(f64),
+    /// `"auto"`: follows the contacts (see `integrate::StepControl`).
+    Named(AutoStep),
+}
+
+/// The only named time step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AutoStep {
+    /// Adaptive step from the contacts present and imminent.
+    Auto,
+}
+
+/// `[run]`: how long and how finely.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunSpec {
+    /// Simulated end time, s.
+    pub end_time: f64,
+    /// Interval between output rows, s.
+    pub output_interval: f64,
+    /// `"auto"` (default) or a fixed step in s.
+    #[serde(default = "default_time_step")]
+    pub time_step: TimeStepSpec,
+    /// Steps per Hertz collision time in auto mode (default 40).
+    #[serde(default = "default_steps_per_collision")]
+    pub steps_per_collision: f64,
+    /// Neighbour-list skin as a fraction of the largest diameter (default 0.1).
+    #[serde(default = "default_skin")]
+    pub neighbor_skin: f64,
+}
+
+fn default_time_step() -> TimeStepSpec {
+    TimeStepSpec::Named(AutoStep::Auto)
+}
+fn default_steps_per_collision() -> f64 {
+    40.0
+}
+fn default_skin() -> f64 {
+    0.1
+}
+
+/// `[output]`: which optional files a run writes.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OutputSpec {
+    /// Write `positions.csv` (every particle at every output time).
+    #[serde(default)]
+    pub positions: bool,
+    /// Write `contacts.csv` (every contact's overlap at every output time).
+    #[serde(default)]
+    pub contacts: bool,
+}
+
+/// The case file as written.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CaseFile {
+    /// Case name (default: the file stem); names the output folder.
+    pub name: Option<String>,
+    /// Free text.
+    pub description: Option<String>,
+    /// Gravity vector, m/s^2 (default (0, 0, -9.81)).
+    #[serde(default = "default_gravity")]
+    pub gravity: [f64; 3],
+    /// The box.
+    pub domain: DomainSpec,
+    /// The fluid.
+    pub fluid: FluidSpec,
+    /// Materials.
+    pub material: Vec<MaterialSpec>,
+    /// Particle blocks.
+    pub particles: Vec<ParticleBlock>,
+    /// Run control.
+    pub run: RunSpec,
+    /// Optional outputs.
+    #[serde(default)]
+    pub output: OutputSpec,
+}
+
+fn default_gravity() -> [f64; 3] {
+    [0.0, 0.0, -9.81]
+}
+
+/// A parsed and validated case; particles are generated by `setup`.
+#[derive(Debug, Clone)]
+pub struct Case {
+    /// Case name.
+    pub name: String,
+    /// The case file's text, kept for provenance in outputs.
+    pub source: String,
+    /// The validated contents.
+    pub file: CaseFile,
+}
+
+impl Case {
+    /// Reads and validates a case file.
+    pub fn load(path: &Path) -> Result<Case, CaseError> {
+        let text = std::fs::read_to_string(path).map_err(|e| {
+            CaseError::new(
+                path.display().to_string(),
+                format!("cannot read the case file: {e}"),
+                "check the path and its permissions",
+            )
+        })?;
+        let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "case".into());
+        Case::parse(&text, &stem)
+    }
+
+    /// Parses and validates case text; `default_name` is used when the case
+    /// has no `name`.
+    pub fn parse(text: &str, default_name: &str) -> Result<Case, CaseError> {
+        let file: CaseFile = toml::from_str(text).map_err(|e| syntax_error(text, &e))?;
+        validate(&file)?;
+        Ok(Case { name: file.name.clone().unwrap_or_else(|| default_name.to_string()), source: text.to_string(), file })
+    }
+
+    /// The material index of `name`.
+    pub fn material_index(&self, name: &str) -> Option<usize> {
+        self.file.material.iter().position(|m| m.name == name)
+    }
+}
+
+fn syntax_error(text: &str, e: &toml::de::Error) -> CaseError {
+    let location = e
+        .span()
+        .map(|span| {
+            let line = text[..span.start.min(text.len())].matches('\n').count() + 1;
+            format!("line {line}")
+        })
+        .unwrap_or_else(|| "case file".into());
+    // The full report quotes the offending line, so the key is always named.
+    let message = e.to_string().replace("untagged enum TimeStepSpec", "time_step (\"auto\" or seconds)");
+    let fix = if message.contains("unknown field") {
+        "remove or correct the key; the case-file reference in README.md lists every key"
+    } else if message.contains("missing field") {
+        "add the key; the case-file reference in README.md says what it means"
+    } else if message.contains("untagged enum TimeStepSpec") {
+        "write time_step = \"auto\" or a step in seconds such as time_step = 1e-8"
+    } else {
+        "correct the TOML at that line (see the case-file reference in README.md)"
+    };
+    CaseError::new(location, message, fix)
+}
+
+fn positive(key: &str, value: f64, what: &str) -> Result<(), CaseError> {
+    if value.is_finite() && value > 0.0 {
+        Ok(())
+    } else {
+        Err(CaseError::new(
+            key,
+            format!("{what} must be a positive finite number, got {value}"),
+            format!("give a positive {what} (SI units)"),
+        ))
+    }
+}
+
+fn finite3(key: &str, v: &[f64; 3]) -> Result<(), CaseError> {
+    if v.iter().all(|x| x.is_finite()) {
+        Ok(())
+    } else {
+        Err(CaseError::new(key, format!("{v:?} has a non-finite component"), "give finite numbers"))
+    }
+}
+
+fn validate(c: &CaseFile) -> Result<(), CaseError> {
+    finite3("gravity", &c.gravity)?;
+    finite3("domain.min", &c.domain.min)?;
+    finite3("domain.max", &c.domain.max)?;
+    for axis in 0..3 {
+        let name = ["x", "y", "z"][axis];
+        if c.domain.max[axis] <= c.domain.min[axis] {
+            return Err(CaseError::new(
+                format!("domain.max[{axis}]"),
+                format!("the box is empty along {name}: max {} <= min {}", c.domain.max[axis], c.domain.min[axis]),
+                "make every component of domain.max larger than domain.min",
+            ));
+        }
+        let (lo, hi) = c.domain.boundaries.axis(axis);
+        if (lo == Face::Periodic) != (hi == Face::Periodic) {
+            return Err(CaseError::new(
+                format!("domain.boundaries.{name}_min"),
+                format!("only one of the {name} faces is periodic"),
+                format!("set both {name}_min and {name}_max to \"periodic\", or neither"),
+            ));
+        }
+        if axis == 2 && lo == Face::Periodic {
+            return Err(CaseError::new(
+                "domain.boundaries.z_min",
+                "z cannot be periodic: gravity acts along it",
+                "use \"wall\" or \"open\" for z_min and z_max",
+            ));
+        }
+    }
+    if !(c.fluid.viscosity.is_finite() && c.fluid.viscosity >= 0.0) {
+        return Err(CaseError::new(
+            "fluid.viscosity",
+            format!("viscosity must be >= 0 Pa s, got {}", c.fluid.viscosity),
+            "give the dynamic viscosity in Pa s (water: 1e-3), or 0 for no drag",
+        ));
+    }
+    if let Some(rho) = c.fluid.density {
+        positive("fluid.density", rho, "fluid density (kg/m^3)")?;
+    }
+    if c.fluid.coupling {
+        return Err(CaseError::new(
+            "fluid.coupling",
+            "two-way coupling to a fluid grid is not available in this version of sedem",
+            "set coupling = false (fluid at rest, the paper's pure-Stokes model)",
+        ));
+    }
+    if c.material.is_empty() {
+        return Err(CaseError::new("material", "no material is defined", "add a [[material]] table"));
+    }
+    for (i, m) in c.material.iter().enumerate() {
+        if c.material[..i].iter().any(|o| o.name == m.name) {
+            return Err(CaseError::new(
+                format!("material[{i}].name"),
+                format!("material name `{}` is used twice", m.name),
+                "give each material its own name",
+            ));
+        }
+        positive(&format!("material[{i}].density"), m.density, "density (kg/m^3)")?;
+        positive(&format!("material[{i}].modulus"), m.modulus, "effective modulus (Pa)")?;
+        if let Some(e) = m.restitution
+            && !(e > 0.0 && e <= 1.0)
+        {
+            return Err(CaseError::new(
+                format!("material[{i}].restitution"),
+                format!("restitution must lie in (0, 1], got {e}"),
+                "give a coefficient of restitution such as 0.9, or remove the key for no damping",
+            ));
+        }
+        if let Some(rho_f) = c.fluid.density
+            && rho_f >= m.density
+        {
+            return Err(CaseError::new(
+                "fluid.density",
+                format!(
+                    "fluid density {rho_f} is not below the density {} of material `{}`: nothing would settle",
+                    m.density, m.name
+                ),
+                "use a fluid lighter than the particles",
+            ));
+        }
+    }
+    if c.particles.is_empty() {
+        return Err(CaseError::new("particles", "no particle block is defined", "add a [[particles]] table"));
+    }
+    let r = &c.run;
+    positive("run.end_time", r.end_time, "end time (s)")?;
+    positive("run.output_interval", r.output_interval, "output interval (s)")?;
+    if r.output_interval > r.end_time {
+        return Err(CaseError::new(
+            "run.output_interval",
+            format!("output interval {} s is longer than the run ({} s)", r.output_interval, r.end_time),
+            "make output_interval at most end_time",
+        ));
+    }
+    if let TimeStepSpec::Fixed(dt) = r.time_step {
+        positive("run.time_step", dt, "time step (s)")?;
+    }
+    positive("run.steps_per_collision", r.steps_per_collision, "number of steps per collision")?;
+    if r.steps_per_collision < 8.0 {
+        return Err(CaseError::new(
+            "run.steps_per_collision",
+            format!("{} steps per collision cannot resolve a Hertz impact", r.steps_per_collision),
+            "use at least 8 (default 40)",
+        ));
+    }
+    positive("run.neighbor_skin", r.neighbor_skin, "neighbour skin (fraction of the largest diameter)")?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MINIMAL: &str = r#"
+[domain]
+min = [0, 0, 0]
+max = [1e-3, 1e-3, 1e-3]
+[fluid]
+viscosity = 1e-3
+[[material]]
+name = "glass"
+density = 2500
+modulus = 1e11
+[[particles]]
+layout = "column"
+material = "glass"
+diameter = 1e-4
+base = [5e-4, 5e-4, 1e-4]
+spacing = 2e-4
+count = 2
+[run]
+end_time = 0.01
+output_interval = 0.001
+"#;
+
+    #[test]
+    fn minimal_case_parses_with_defaults() {
+        let case = Case::parse(MINIMAL, "minimal").expect("valid");
+        assert_eq!(case.name, "minimal");
+        assert_eq!(case.file.run.time_step, TimeStepSpec::Named(AutoStep::Auto));
+        assert_eq!(case.file.gravity, [0.0, 0.0, -9.81]);
+    }
+
+    #[test]
+    fn unknown_key_in_a_tagged_block_is_rejected() {
+        let text = MINIMAL.replace("count = 2", "count = 2\ncolour = \"red\"");
+        let err = Case::parse(&text, "x").unwrap_err();
+        assert!(err.problem.contains("unknown field"), "{err}");
+    }
+}

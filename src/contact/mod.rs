@@ -1,0 +1,291 @@
+//! Contact forces between spheres and between spheres and walls.
+//!
+//! A contact model is composed from small laws (`normal`, `damping`; the
+//! tangential, rolling and adhesion laws join here). The force loop is
+//! generic over the damping law and over whether the step control needs
+//! contact statistics, and the [`ContactModel`] picks the instance once per
+//! step, so a law that is off is not in the loop.
+
+pub mod damping;
+pub mod normal;
+
+use crate::case::Case;
+use crate::neighbors::NeighborList;
+use crate::particles::{Particles, Vec3};
+use crate::walls::Domain;
+use damping::{NormalDamping, Undamped, Viscoelastic};
+use rayon::prelude::*;
+
+/// Pair coefficients by material pair.
+#[derive(Debug, Clone)]
+pub struct PairTable {
+    materials: usize,
+    /// Effective modulus of each material pair, Pa (harmonic mean of the two
+    /// materials' moduli, which is exact for the paper's E between like
+    /// materials); a wall takes the particle's own modulus.
+    modulus: Vec<f64>,
+    /// Damping coefficient alpha of each pair (restitution sqrt(e_i e_j)).
+    alpha: Vec<f64>,
+    /// Modulus against a wall, per material, Pa.
+    wall_modulus: Vec<f64>,
+    /// Damping coefficient against a wall, per material.
+    wall_alpha: Vec<f64>,
+}
+
+impl PairTable {
+    /// Builds the table from the case's materials.
+    pub fn new(case: &Case) -> PairTable {
+        let mats = &case.file.material;
+        let n = mats.len();
+        let restitution: Vec<f64> = mats.iter().map(|m| m.restitution.unwrap_or(1.0)).collect();
+        let mut modulus = vec![0.0; n * n];
+        let mut alpha = vec![0.0; n * n];
+        for a in 0..n {
+            for b in 0..n {
+                let (ea, eb) = (mats[a].modulus, mats[b].modulus);
+                modulus[a * n + b] = 2.0 * ea * eb / (ea + eb);
+                alpha[a * n + b] = damping::alpha_for_restitution((restitution[a] * restitution[b]).sqrt());
+            }
+        }
+        let wall_alpha = restitution.iter().map(|&e| damping::alpha_for_restitution(e)).collect();
+        PairTable { materials: n, modulus, alpha, wall_modulus: mats.iter().map(|m| m.modulus).collect(), wall_alpha }
+    }
+
+    /// Pair modulus of materials `a`, `b`, Pa.
+    #[inline(always)]
+    pub fn modulus(&self, a: u16, b: u16) -> f64 {
+        self.modulus[a as usize * self.materials + b as usize]
+    }
+
+    /// Wall modulus of material `a`, Pa.
+    #[inline(always)]
+    pub fn wall_modulus(&self, a: u16) -> f64 {
+        self.wall_modulus[a as usize]
+    }
+
+    /// Whether any pair is damped.
+    pub fn damped(&self) -> bool {
+        self.alpha.iter().chain(&self.wall_alpha).any(|&a| a > 0.0)
+    }
+
+    /// Largest pair or wall modulus, Pa.
+    pub fn max_modulus(&self) -> f64 {
+        self.modulus.iter().chain(&self.wall_modulus).fold(0.0, |m, &e| m.max(e))
+    }
+}
+
+/// What the force loop learned about the contacts, for step control and
+/// failure detection.
+#[derive(Debug, Clone, Copy)]
+pub struct ContactStats {
+    /// Number of touching (particle, neighbour-or-wall) entries; pair contacts
+    /// count twice, once from each side.
+    pub touching: usize,
+    /// Largest impact measure q = (K/m*)^2 v_eff over the contacts, where
+    /// v_eff^2 = v_n^2 + 2 U / m* (closing speed plus stored elastic energy):
+    /// the shortest collision time now in progress.
+    pub impact_measure: f64,
+    /// Smallest gap between a listed pair or a sphere and a wall that do not
+    /// touch, m (infinite if none).
+    pub min_gap: f64,
+    /// Largest overlap relative to the smaller diameter, and its slot.
+    pub max_overlap: (f64, usize),
+}
+
+impl ContactStats {
+    fn none() -> Self {
+        ContactStats { touching: 0, impact_measure: 0.0, min_gap: f64::INFINITY, max_overlap: (0.0, usize::MAX) }
+    }
+    fn merge(self, o: Self) -> Self {
+        ContactStats {
+            touching: self.touching + o.touching,
+            impact_measure: self.impact_measure.max(o.impact_measure),
+            min_gap: self.min_gap.min(o.min_gap),
+            max_overlap: if o.max_overlap.0 > self.max_overlap.0 { o.max_overlap } else { self.max_overlap },
+        }
+    }
+}
+
+/// The composed contact model of a case.
+#[derive(Debug, Clone)]
+pub struct ContactModel {
+    /// Coefficients by material pair.
+    pub table: PairTable,
+    damping: DampingLaw,
+}
+
+#[derive(Debug, Clone, Copy)]
+enum DampingLaw {
+    Undamped,
+    Viscoelastic,
+}
+
+impl ContactModel {
+    /// Composes the model of a case: damping only if a material asks for it.
+    pub fn new(case: &Case) -> ContactModel {
+        let table = PairTable::new(case);
+        let damping = if table.damped() { DampingLaw::Viscoelastic } else { DampingLaw::Undamped };
+        ContactModel { table, damping }
+    }
+
+    /// Human-readable list of the laws in use.
+    pub fn describe(&self) -> String {
+        match self.damping {
+            DampingLaw::Undamped => "Hertz normal (undamped)".into(),
+            DampingLaw::Viscoelastic => "Hertz normal + Tsuji viscoelastic damping".into(),
+        }
+    }
+
+    /// Computes every particle's contact force into `particles.force`.
+    /// `time` (s) stamps first contacts; `track_gaps` measures the smallest
+    /// gap for the adaptive step; `parallel` runs on the rayon pool.
+    pub fn compute(
+        &self,
+        particles: &mut Particles,
+        neighbors: &NeighborList,
+        domain: &Domain,
+        time: f64,
+        track_gaps: bool,
+        parallel: bool,
+    ) -> ContactStats {
+        let kernel = match (self.damping, track_gaps) {
+            (DampingLaw::Undamped, false) => forces::<Undamped, false>,
+            (DampingLaw::Undamped, true) => forces::<Undamped, true>,
+            (DampingLaw::Viscoelastic, false) => forces::<Viscoelastic, false>,
+            (DampingLaw::Viscoelastic, true) => forces::<Viscoelastic, true>,
+        };
+        kernel(&self.table, particles, neighbors, domain, time, parallel)
+    }
+}
+
+/// One touching contact, seen from particle `i`.
+struct Touch {
+    /// Overlap, m.
+    overlap: f64,
+    /// Unit normal pointing from the other body to `i`.
+    unit: Vec3,
+    /// Velocity of `i` relative to the other body, m/s.
+    relative_velocity: Vec3,
+    /// R*, m.
+    reduced_radius: f64,
+    /// 1 / m*, 1/kg.
+    inv_reduced_mass: f64,
+    /// Pair modulus, Pa.
+    modulus: f64,
+    /// Pair damping coefficient.
+    alpha: f64,
+    /// Smaller diameter of the two (a wall counts as larger), m.
+    smaller_diameter: f64,
+}
+
+/// Force on `i` from one contact; records the contact in `stats` and
+/// stamps the particle's first contact time.
+#[inline(always)]
+fn contact_force<D: NormalDamping>(c: &Touch, i: usize, time: f64, stats: &mut ContactStats, first: &mut f64) -> Vec3 {
+    let k = normal::stiffness(c.modulus, c.reduced_radius);
+    let sqrt_h = c.overlap.sqrt();
+    let approach = -c.relative_velocity.dot(&c.unit);
+    let mut magnitude = normal::force(k, c.overlap, sqrt_h);
+    if D::ACTIVE {
+        magnitude = (magnitude + D::force(c.alpha, k, 1.0 / c.inv_reduced_mass, sqrt_h, approach)).max(0.0);
+    }
+    let k_over_m = k * c.inv_reduced_mass;
+    let v_eff = (approach * approach + 0.8 * k_over_m * c.overlap * c.overlap * sqrt_h).sqrt();
+    stats.touching += 1;
+    stats.impact_measure = stats.impact_measure.max(k_over_m * k_over_m * v_eff);
+    let relative_overlap = c.overlap / c.smaller_diameter;
+    if relative_overlap > stats.max_overlap.0 {
+        stats.max_overlap = (relative_overlap, i);
+    }
+    if first.is_nan() {
+        // The contact began inside the last step: back off at the closing speed.
+        *first = time - if approach > 0.0 { c.overlap / approach } else { 0.0 };
+    }
+    c.unit * magnitude
+}
+
+fn forces<D: NormalDamping, const TRACK_GAPS: bool>(
+    table: &PairTable,
+    p: &mut Particles,
+    neighbors: &NeighborList,
+    domain: &Domain,
+    time: f64,
+    parallel: bool,
+) -> ContactStats {
+    let lengths = domain.lengths();
+    let Particles { position, position_low, velocity, radius, inv_mass, material, force, first_contact, .. } = p;
+    let (position, position_low, velocity, radius, inv_mass, material) =
+        (&*position, &*position_low, &*velocity, &*radius, &*inv_mass, &*material);
+    let kernel = |i: usize, f_out: &mut Vec3, first: &mut f64| -> ContactStats {
+        let mut stats = ContactStats::none();
+        let mut f = Vec3::zeros();
+        let (xi, vi, ri, wi, mi) = (position[i], velocity[i], radius[i], inv_mass[i], material[i]);
+        for &j in neighbors.of(i) {
+            let j = j as usize;
+            let n = domain.separation(&xi, &position[j], &lengths);
+            let rsum = ri + radius[j];
+            let dist2 = n.norm_squared();
+            if dist2 >= rsum * rsum {
+                if TRACK_GAPS {
+                    stats.min_gap = stats.min_gap.min(dist2.sqrt() - rsum);
+                }
+                continue;
+            }
+            // Touching: refine with the low-order parts of both centres.
+            let n = n + (position_low[i] - position_low[j]);
+            let dist = n.norm();
+            let touch = Touch {
+                overlap: rsum - dist,
+                unit: n / dist,
+                relative_velocity: vi - velocity[j],
+                reduced_radius: ri * radius[j] / rsum,
+                inv_reduced_mass: wi + inv_mass[j],
+                modulus: table.modulus(mi, material[j]),
+                alpha: table.alpha[mi as usize * table.materials + material[j] as usize],
+                smaller_diameter: 2.0 * ri.min(radius[j]),
+            };
+            f += contact_force::<D>(&touch, i, time, &mut stats, first);
+        }
+        let mut near_walls = neighbors.walls_of(i);
+        while near_walls != 0 {
+            let wall = &domain.walls[near_walls.trailing_zeros() as usize];
+            near_walls &= near_walls - 1;
+            let gap = wall.distance(&xi) + position_low[i][wall.axis] * wall.inward - ri;
+            if gap >= 0.0 {
+                if TRACK_GAPS {
+                    stats.min_gap = stats.min_gap.min(gap);
+                }
+                continue;
+            }
+            let mut unit = Vec3::zeros();
+            unit[wall.axis] = wall.inward;
+            let touch = Touch {
+                overlap: -gap,
+                unit,
+                relative_velocity: vi,
+                reduced_radius: ri,
+                inv_reduced_mass: wi,
+                modulus: table.wall_modulus(mi),
+                alpha: table.wall_alpha[mi as usize],
+                smaller_diameter: 2.0 * ri,
+            };
+            f += contact_force::<D>(&touch, i, time, &mut stats, first);
+        }
+        *f_out = f;
+        stats
+    };
+    if parallel {
+        force
+            .par_iter_mut()
+            .zip(first_contact.par_iter_mut())
+            .enumerate()
+            .map(|(i, (f, first))| kernel(i, f, first))
+            .reduce(ContactStats::none, ContactStats::merge)
+    } else {
+        force
+            .iter_mut()
+            .zip(first_contact.iter_mut())
+            .enumerate()
+            .fold(ContactStats::none(), |acc, (i, (f, first))| acc.merge(kernel(i, f, first)))
+    }
+}

@@ -1,0 +1,130 @@
+//! Whole-system measurements taken at output times: energies, contacts and
+//! wall reactions. They re-evaluate the contacts from the neighbour list, so
+//! the time loop carries none of this cost.
+
+use crate::contact::normal;
+use crate::simulation::Simulation;
+
+/// One contact as reported in outputs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ContactRecord {
+    /// Id of the first particle.
+    pub a: u32,
+    /// Id of the second particle, or None for a wall.
+    pub b: Option<u32>,
+    /// Wall name when `b` is None.
+    pub wall: &'static str,
+    /// Overlap, m.
+    pub overlap: f64,
+    /// Overlap over the smaller diameter (a wall counts as larger).
+    pub relative_overlap: f64,
+    /// Elastic normal force, N.
+    pub force: f64,
+}
+
+/// System state at one instant.
+#[derive(Debug, Clone)]
+pub struct Snapshot {
+    /// Simulated time, s.
+    pub time: f64,
+    /// Kinetic energy, J.
+    pub kinetic: f64,
+    /// Potential energy in effective gravity, -sum m g_eff . x, J.
+    pub potential: f64,
+    /// Elastic energy stored in contacts, J.
+    pub elastic: f64,
+    /// Energy dissipated by drag since the start, J.
+    pub dissipated: f64,
+    /// Contacts (pairs counted once, walls included).
+    pub contacts: Vec<ContactRecord>,
+    /// Elastic force of each wall on the particles, N, by wall (outward normal sign: along the wall's inward normal).
+    pub wall_forces: Vec<(&'static str, f64)>,
+    /// Largest overlap over the smaller diameter.
+    pub max_overlap: f64,
+    /// Sum over particles of m |g_eff|, N (the weight the walls carry at rest).
+    pub weight: f64,
+}
+
+impl Snapshot {
+    /// Kinetic + potential + elastic energy, J.
+    pub fn mechanical(&self) -> f64 {
+        self.kinetic + self.potential + self.elastic
+    }
+
+    /// Normal force of the named wall, N.
+    pub fn wall_force(&self, name: &str) -> f64 {
+        self.wall_forces.iter().find(|(n, _)| *n == name).map_or(0.0, |&(_, f)| f)
+    }
+}
+
+/// Measures the simulation now.
+pub fn measure(sim: &Simulation) -> Snapshot {
+    let p = &sim.particles;
+    let table = &sim.contact.table;
+    let lengths = sim.domain.lengths();
+    let mut kinetic = 0.0;
+    let mut potential = 0.0;
+    let mut weight = 0.0;
+    for k in 0..p.len() {
+        let g = sim.body.gravity[p.material[k] as usize];
+        kinetic += 0.5 * p.mass[k] * p.velocity[k].norm_squared();
+        potential -= p.mass[k] * g.dot(&p.position[k]);
+        weight += p.mass[k] * g.norm();
+    }
+    let mut contacts = Vec::new();
+    let mut elastic = 0.0;
+    let mut wall_forces: Vec<(&'static str, f64)> = sim.domain.walls.iter().map(|w| (w.name, 0.0)).collect();
+    for i in 0..p.len() {
+        for &j in sim.neighbors.of(i) {
+            let j = j as usize;
+            if p.id[j] < p.id[i] {
+                continue;
+            }
+            let dist = p.refine(sim.domain.separation(&p.position[i], &p.position[j], &lengths), i, j).norm();
+            let overlap = p.radius[i] + p.radius[j] - dist;
+            if overlap > 0.0 {
+                let r_star = p.radius[i] * p.radius[j] / (p.radius[i] + p.radius[j]);
+                let k = normal::stiffness(table.modulus(p.material[i], p.material[j]), r_star);
+                elastic += normal::energy(k, overlap);
+                contacts.push(ContactRecord {
+                    a: p.id[i],
+                    b: Some(p.id[j]),
+                    wall: "",
+                    overlap,
+                    relative_overlap: overlap / (2.0 * p.radius[i].min(p.radius[j])),
+                    force: normal::force(k, overlap, overlap.sqrt()),
+                });
+            }
+        }
+        for (w, wall) in sim.domain.walls.iter().enumerate() {
+            let overlap = p.radius[i] - wall.distance(&p.position[i]) - p.position_low[i][wall.axis] * wall.inward;
+            if overlap > 0.0 {
+                let k = normal::stiffness(table.wall_modulus(p.material[i]), p.radius[i]);
+                let force = normal::force(k, overlap, overlap.sqrt());
+                elastic += normal::energy(k, overlap);
+                wall_forces[w].1 += force;
+                contacts.push(ContactRecord {
+                    a: p.id[i],
+                    b: None,
+                    wall: wall.name,
+                    overlap,
+                    relative_overlap: overlap / (2.0 * p.radius[i]),
+                    force,
+                });
+            }
+        }
+    }
+    contacts.sort_by_key(|c| (c.a, c.b.map_or(u32::MAX, |b| b)));
+    let max_overlap = contacts.iter().fold(0.0f64, |m, c| m.max(c.relative_overlap));
+    Snapshot {
+        time: sim.time,
+        kinetic,
+        potential,
+        elastic,
+        dissipated: sim.dissipated,
+        contacts,
+        wall_forces,
+        max_overlap,
+        weight,
+    }
+}

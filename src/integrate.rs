@@ -1,0 +1,294 @@
+//! Time integration and step-size control.
+//!
+//! The step is a Strang splitting, kick-drift-kick: half a kick with the
+//! contact force, the *exact* flow of gravity, buoyancy and Stokes drag
+//! (a linear ODE) for the whole step, then the second half kick. Without
+//! drag it is velocity Verlet (symplectic: an elastic bounce keeps its
+//! height); with drag, free fall carries no time-step error at all, and
+//! the fixed point of the map is exact force balance F_contact = -m g_eff
+//! for any step, so resting overlaps do not depend on the step.
+
+use crate::contact::{ContactStats, normal};
+use crate::particles::{Particles, Vec3};
+use rayon::prelude::*;
+
+/// Body forces acting on every particle outside contacts.
+#[derive(Debug, Clone)]
+pub struct BodyForces {
+    /// Effective gravity per material, g (1 - rho_f / rho_p), m/s^2.
+    pub gravity: Vec<Vec3>,
+    /// Whether Stokes drag acts (viscosity > 0).
+    pub drag: bool,
+}
+
+/// Stokes relaxation time m / (6 pi mu r), s.
+pub fn relaxation_time(mass: f64, radius: f64, viscosity: f64) -> f64 {
+    mass / (6.0 * std::f64::consts::PI * viscosity * radius)
+}
+
+/// Coefficients of the exact free flight over one step `dt` for a particle
+/// with relaxation time `tau`, in the form that keeps round-off small at rest:
+/// v(dt) = v decay + g_eff reach,  x(dt) = x + (v reach + g_eff settle),
+/// with decay = e^(-dt/tau), reach = tau (1 - decay), settle = tau (dt - reach).
+/// The position increment is summed before it is added to x, so a particle at
+/// rest takes one rounding of x per step, not two of opposite large terms.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FlightCoefficients {
+    /// e^(-dt/tau).
+    pub decay: f64,
+    /// tau (1 - e^(-dt/tau)), s.
+    pub reach: f64,
+    /// tau (dt - reach), s^2 (evaluated without cancellation).
+    pub settle: f64,
+}
+
+impl FlightCoefficients {
+    /// Coefficients for step `dt` (s) and relaxation time `tau` (s).
+    pub fn new(dt: f64, tau: f64) -> Self {
+        let s = dt / tau;
+        let decay = (-s).exp();
+        let reach = -tau * (-s).exp_m1();
+        // dt - reach = tau (s - 1 + e^-s) = tau s^2 (1/2 - s/6 + s^2/24 - ...)
+        let lag = if s < 0.1 {
+            let mut term = 0.5 * s * s;
+            let mut sum = term;
+            for k in 3..12 {
+                term *= -s / k as f64;
+                sum += term;
+            }
+            tau * sum
+        } else {
+            dt - reach
+        };
+        FlightCoefficients { decay, reach, settle: tau * lag }
+    }
+}
+
+/// What the drift learned: energy dissipated by drag, largest speed, and
+/// the first particle whose state stopped being finite.
+#[derive(Debug, Clone, Copy)]
+pub struct DriftReport {
+    /// Work done against Stokes drag during the drift, J.
+    pub dissipated: f64,
+    /// Largest particle speed after the drift, m/s.
+    pub max_speed: f64,
+    /// Slot of a particle with a non-finite position or velocity.
+    pub non_finite: Option<usize>,
+}
+
+impl DriftReport {
+    fn none() -> Self {
+        DriftReport { dissipated: 0.0, max_speed: 0.0, non_finite: None }
+    }
+    fn merge(self, o: Self) -> Self {
+        DriftReport {
+            dissipated: self.dissipated + o.dissipated,
+            max_speed: self.max_speed.max(o.max_speed),
+            non_finite: self.non_finite.or(o.non_finite),
+        }
+    }
+}
+
+/// The integrator's per-particle coefficients for the current step size.
+#[derive(Debug, Clone, Default)]
+pub struct Integrator {
+    flight: Vec<FlightCoefficients>,
+    for_step: f64,
+}
+
+impl Integrator {
+    /// Marks the cached coefficients stale (after the particles were reordered).
+    pub fn invalidate(&mut self) {
+        self.for_step = f64::NAN;
+    }
+
+    fn prepare(&mut self, p: &Particles, body: &BodyForces, dt: f64) {
+        if body.drag && (self.for_step != dt || self.flight.len() != p.len()) {
+            self.flight.clear();
+            self.flight.extend(p.relaxation_time.iter().map(|&tau| FlightCoefficients::new(dt, tau)));
+            self.for_step = dt;
+        }
+    }
+
+    /// First half of the step: half kick with the contact force, then the
+    /// exact drift under body forces for `dt` (s).
+    pub fn kick_drift(&mut self, p: &mut Particles, body: &BodyForces, dt: f64, parallel: bool) -> DriftReport {
+        self.prepare(p, body, dt);
+        let Particles { position, position_low, velocity, force, inv_mass, mass, material, .. } = p;
+        let (force, inv_mass, mass, material) = (&*force, &*inv_mass, &*mass, &*material);
+        let half = 0.5 * dt;
+        let flight = &self.flight;
+        let gravity = &body.gravity;
+        let drag = body.drag;
+        let one = |i: usize, x: &mut Vec3, low: &mut Vec3, v: &mut Vec3| -> DriftReport {
+            let g = gravity[material[i] as usize];
+            let v0 = *v + force[i] * (inv_mass[i] * half);
+            let (dx, v1) = if drag {
+                let c = flight[i];
+                (v0 * c.reach + g * c.settle, v0 * c.decay + g * c.reach)
+            } else {
+                (v0 * dt + g * (half * dt), v0 + g * dt)
+            };
+            // Compensated (Fast2Sum) update of the centre: x + low += dx.
+            let increment = dx + *low;
+            let x1 = *x + increment;
+            *low = increment - (x1 - *x);
+            let work_against_drag = 0.5 * mass[i] * (v0.norm_squared() - v1.norm_squared()) + mass[i] * g.dot(&dx);
+            let finite = x1.iter().chain(v1.iter()).all(|c| c.is_finite());
+            *x = x1;
+            *v = v1;
+            DriftReport { dissipated: work_against_drag, max_speed: v1.norm(), non_finite: (!finite).then_some(i) }
+        };
+        if parallel {
+            position
+                .par_iter_mut()
+                .zip(position_low.par_iter_mut())
+                .zip(velocity.par_iter_mut())
+                .enumerate()
+                .map(|(i, ((x, low), v))| one(i, x, low, v))
+                .reduce(DriftReport::none, DriftReport::merge)
+        } else {
+            position
+                .iter_mut()
+                .zip(position_low.iter_mut())
+                .zip(velocity.iter_mut())
+                .enumerate()
+                .fold(DriftReport::none(), |acc, (i, ((x, low), v))| acc.merge(one(i, x, low, v)))
+        }
+    }
+
+    /// Second half of the step: half kick with the new contact force.
+    pub fn kick(&self, p: &mut Particles, dt: f64, parallel: bool) {
+        let half = 0.5 * dt;
+        let Particles { velocity, force, inv_mass, .. } = p;
+        if parallel {
+            velocity
+                .par_iter_mut()
+                .zip(force.par_iter().zip(inv_mass.par_iter()))
+                .for_each(|(v, (f, w))| *v += f * (w * half));
+        } else {
+            for (v, (f, w)) in velocity.iter_mut().zip(force.iter().zip(inv_mass.iter())) {
+                *v += f * (w * half);
+            }
+        }
+    }
+}
+
+/// How the step is chosen.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum StepPolicy {
+    /// A fixed step, s.
+    Fixed(f64),
+    /// Adaptive: see [`StepControl::next_step`].
+    Auto {
+        /// Steps per Hertz collision time.
+        steps_per_collision: f64,
+        /// Largest step allowed, s.
+        max_step: f64,
+    },
+}
+
+/// Chooses the next step from the contacts present and imminent.
+#[derive(Debug, Clone)]
+pub struct StepControl {
+    /// The policy.
+    pub policy: StepPolicy,
+    /// (K/m*)^2 of the stiffest possible pair, for impacts not begun yet.
+    pub stiffest: f64,
+    /// |g|, m/s^2.
+    pub gravity: f64,
+    /// Neighbour skin, m.
+    pub skin: f64,
+    current: f64,
+}
+
+impl StepControl {
+    /// A controller; `initial` is the first step (s).
+    pub fn new(policy: StepPolicy, stiffest: f64, gravity: f64, skin: f64, initial: f64) -> Self {
+        StepControl { policy, stiffest, gravity, skin, current: initial }
+    }
+
+    /// The step in force now, s.
+    pub fn current(&self) -> f64 {
+        self.current
+    }
+
+    /// The step wanted for the next step given the contact statistics and
+    /// the largest speed (m/s): in auto mode the smallest of
+    /// - `max_step`;
+    /// - the step that keeps every displacement under a quarter skin;
+    /// - the current contacts' collision time / steps_per_collision (the
+    ///   collision time of each contact from its closing speed and stored
+    ///   elastic energy);
+    /// - for contacts that have not begun: the largest step in which no gap
+    ///   can close (exact free flight, any length), but never less than the
+    ///   collision time of the stiffest pair at the largest possible closing
+    ///   speed / steps_per_collision.
+    ///
+    /// Steps are powers of two below `max_step`, and grow only when the want
+    /// exceeds the next level by 25 % and nothing touches, so the
+    /// integrator's cached coefficients are rarely recomputed.
+    pub fn next_step(&mut self, stats: &ContactStats, max_speed: f64) -> f64 {
+        let (steps, max_step) = match self.policy {
+            StepPolicy::Fixed(dt) => return dt,
+            StepPolicy::Auto { steps_per_collision, max_step } => (steps_per_collision, max_step),
+        };
+        let g = self.gravity;
+        let v_close = 2.0 * max_speed + g * self.current;
+        // Largest T with a T + b T^2 <= budget.
+        let within = |a: f64, b: f64, budget: f64| {
+            if b > 0.0 {
+                (-a + (a * a + 4.0 * b * budget).sqrt()) / (2.0 * b)
+            } else if a > 0.0 {
+                budget / a
+            } else {
+                f64::INFINITY
+            }
+        };
+        let skin_step = within(max_speed, 0.5 * g, 0.25 * self.skin);
+        let contact_step = if stats.touching > 0 {
+            normal::collision_time_from_measure(stats.impact_measure) / steps
+        } else {
+            f64::INFINITY
+        };
+        let gap_step = within(v_close, g, 0.5 * stats.min_gap.max(0.0));
+        let impact_step =
+            if v_close > 0.0 { normal::collision_time_from_measure(self.stiffest * v_close) / steps } else { 0.0 };
+        let want = max_step.min(skin_step).min(contact_step).min(gap_step.max(impact_step));
+        let mut level = max_step;
+        while level > want && level > 1e-300 {
+            level *= 0.5;
+        }
+        // A step that changes inside a collision breaks the symplectic
+        // energy balance of the bounce, so it grows only between contacts.
+        let may_grow = stats.touching == 0 && want >= 2.5 * self.current;
+        if level < self.current || may_grow || self.current > max_step {
+            self.current = level;
+        }
+        self.current = self.current.min(max_step);
+        self.current
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The series branch (s < 0.1) must join the direct formula, and for tiny
+    /// s match its leading terms: lag = tau s^2 (1/2 - s/6) to 1e-12.
+    #[test]
+    fn flight_coefficients_are_accurate_on_both_branches() {
+        let tau = 1.4e-3;
+        for s in [0.02, 0.05, 0.099, 0.1, 0.5, 3.0] {
+            let c = FlightCoefficients::new(s * tau, tau);
+            let direct: f64 = tau * (s - 1.0 + (-s).exp());
+            assert!((c.settle / tau / direct - 1.0).abs() < 1e-10, "s = {s}");
+            assert!((c.decay + c.reach / tau - 1.0).abs() < 1e-15);
+        }
+        for s in [1e-9, 1e-6, 1e-4] {
+            let c = FlightCoefficients::new(s * tau, tau);
+            let leading = tau * s * s * (0.5 - s / 6.0);
+            assert!((c.settle / tau / leading - 1.0).abs() < 1e-12 + s * s, "s = {s}");
+        }
+    }
+}

@@ -1,0 +1,18 @@
+//! sedem: particle sedimentation and filtration by the discrete element
+//! method — Hertz spheres in a viscous fluid, verified against exact answers.
+//!
+//! The time step is [`simulation::Simulation::step`]; each stage has its own
+//! module. All quantities are SI (m, kg, s, Pa, N, J).
+
+pub mod case;
+pub mod contact;
+pub mod diagnostics;
+pub mod integrate;
+pub mod neighbors;
+pub mod output;
+pub mod particles;
+pub mod run;
+pub mod setup;
+pub mod simulation;
+pub mod verify;
+pub mod walls;

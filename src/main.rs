@@ -1,0 +1,241 @@
+//! The `sedem` command line.
+//!
+//! Exit codes: 0 success, 1 a verification outside tolerance, 2 bad input
+//! (case file, options, output folder), 3 a simulation that blew up.
+
+use clap::{Parser, Subcommand};
+use sedem::case::Case;
+use sedem::run::{self, RunError, RunSettings};
+use sedem::simulation::{RunOptions, Simulation};
+use sedem::verify::column;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(name = "sedem", version, about = "DEM sedimentation and filtration, verified against exact answers")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run a case: outputs go to a folder named after the case.
+    Run {
+        /// The case file (TOML).
+        case: PathBuf,
+        /// Output folder (default: out/<case name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Replace a previous run's outputs in the folder.
+        #[arg(long)]
+        force: bool,
+        /// Decoupled mode: fluid at rest, pure Stokes drag (the paper's model).
+        /// This version has no coupled mode yet, so every run is decoupled.
+        #[arg(long)]
+        no_coupling: bool,
+        /// Fixed time step in s, overriding the case.
+        #[arg(long)]
+        dt: Option<f64>,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// No progress output.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Validate a case and print its derived figures.
+    Check {
+        /// The case file (TOML).
+        case: PathBuf,
+    },
+    /// Run a verification against exact answers.
+    Verify {
+        #[command(subcommand)]
+        which: Verification,
+    },
+}
+
+#[derive(Subcommand)]
+enum Verification {
+    /// The seed paper's ten-particle column, and the inviscid bounce.
+    Column {
+        /// Fixed time step in s (default: automatic).
+        #[arg(long)]
+        dt: Option<f64>,
+        /// Run a range of steps and print wall time against error.
+        #[arg(long)]
+        sweep: bool,
+    },
+}
+
+/// Particles below which the rayon pool costs more than it saves.
+const PARALLEL_THRESHOLD: usize = 4096;
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Run { case, out, force, no_coupling: _, dt, threads, quiet } => {
+            run_command(case, out, force, dt, threads, quiet)
+        }
+        Command::Check { case } => check_command(case),
+        Command::Verify { which: Verification::Column { dt, sweep } } => verify_column(dt, sweep),
+    }
+}
+
+fn load(path: &std::path::Path) -> Result<Case, ExitCode> {
+    Case::load(path).map_err(|e| {
+        eprintln!("{e}");
+        ExitCode::from(2)
+    })
+}
+
+fn run_command(
+    path: PathBuf,
+    out: Option<PathBuf>,
+    force: bool,
+    dt: Option<f64>,
+    threads: Option<usize>,
+    quiet: bool,
+) -> ExitCode {
+    let case = match load(&path) {
+        Ok(c) => c,
+        Err(code) => return code,
+    };
+    let threads = threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let pool = match rayon::ThreadPoolBuilder::new().num_threads(threads).build() {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("cannot start {threads} worker threads: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let particles: usize = estimated_particles(&case);
+    let settings = RunSettings {
+        out_dir: out.unwrap_or_else(|| PathBuf::from("out").join(&case.name)),
+        force,
+        options: RunOptions { time_step: dt, parallel: threads > 1 && particles >= PARALLEL_THRESHOLD },
+        progress: !quiet,
+    };
+    match pool.install(|| run::run(&case, &settings)) {
+        Ok(report) => {
+            println!(
+                "{}: {} steps in {:.2} s ({:.3e} steps/s); max overlap h/d = {:.3e}; outputs in {}",
+                case.name,
+                report.steps,
+                report.wall.as_secs_f64(),
+                report.steps as f64 / report.wall.as_secs_f64().max(1e-9),
+                report.last.max_overlap,
+                settings.out_dir.display()
+            );
+            ExitCode::SUCCESS
+        }
+        Err(e @ (RunError::Case(_) | RunError::Output(_))) => {
+            eprintln!("{e}");
+            ExitCode::from(2)
+        }
+        Err(e @ RunError::Blowup(_)) => {
+            eprintln!("{e}\noutputs up to the failure are in {}", settings.out_dir.display());
+            ExitCode::from(3)
+        }
+    }
+}
+
+fn estimated_particles(case: &Case) -> usize {
+    use sedem::case::ParticleBlock;
+    case.file
+        .particles
+        .iter()
+        .map(|b| match b {
+            ParticleBlock::Explicit { positions, .. } => positions.len(),
+            ParticleBlock::Column { count, .. } | ParticleBlock::RandomFill { count, .. } => *count,
+            ParticleBlock::Lattice { counts, .. } => counts.iter().product(),
+        })
+        .sum()
+}
+
+fn check_command(path: PathBuf) -> ExitCode {
+    let case = match load(&path) {
+        Ok(c) => c,
+        Err(code) => return code,
+    };
+    let sim = match Simulation::new(&case, RunOptions::default()) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("{e}");
+            return ExitCode::from(2);
+        }
+    };
+    let f = &sim.figures;
+    let end = case.file.run.end_time;
+    let steps = end / f.step;
+    println!("case `{}` is valid", case.name);
+    println!("  particles              {}", f.particles);
+    println!("  mass                   {:.4e} .. {:.4e} kg", f.mass_range.0, f.mass_range.1);
+    println!("  Stokes relaxation time {:.4e} .. {:.4e} s", f.relaxation_range.0, f.relaxation_range.1);
+    println!("  expected impact speed  {:.4e} m/s ({})", f.impact_speed.0, f.impact_speed.1);
+    println!("  Hertz collision time   {:.4e} s at that speed, stiffest pair", f.collision_time);
+    println!("  stable fixed step      < {:.4e} s (a quarter of the collision time)", f.stable_step);
+    println!("  time step              {:.4e} s: {}", f.step, f.step_reason);
+    println!("  contact model          {}", sim.contact.describe());
+    println!(
+        "  expected cost          at most {:.3e} steps, {:.3e} particle-steps to t = {end} s \
+         (auto steps are longer while no contact is near)",
+        steps,
+        steps * f.particles as f64
+    );
+    ExitCode::SUCCESS
+}
+
+fn verify_column(dt: Option<f64>, sweep: bool) -> ExitCode {
+    let report = |e: column::VerifyError| {
+        eprintln!("{e}");
+        ExitCode::from(match e {
+            column::VerifyError::Case(_) => 2,
+            column::VerifyError::Blowup(_) => 3,
+        })
+    };
+    if sweep {
+        println!(
+            "{:>10} {:>12} {:>10} {:>22} {:>22}",
+            "step", "steps", "wall [s]", "max rel.err h (t=1s)", "rel.err landing 0"
+        );
+        for dt in [None, Some(1e-7), Some(5e-8), Some(2e-8), Some(1e-8)] {
+            match column::run_column(dt) {
+                Ok(r) => println!(
+                    "{:>10} {:>12} {:>10.3} {:>22.3e} {:>22.3e}",
+                    dt.map_or("auto".into(), |d| format!("{d:e}")),
+                    r.steps,
+                    r.wall.as_secs_f64(),
+                    r.max_overlap_error,
+                    r.first_landing_error
+                ),
+                Err(e) => return report(e),
+            }
+        }
+        return ExitCode::SUCCESS;
+    }
+    let mut ok = true;
+    match column::run_column(dt) {
+        Ok(r) => {
+            println!("{}", r.table);
+            println!("wall time {:.3} s\n", r.wall.as_secs_f64());
+            ok &= r.table.passes();
+        }
+        Err(e) => return report(e),
+    }
+    match column::bounce(50, column::BOUNCE_STEPS_PER_COLLISION) {
+        Ok(t) => {
+            println!("{t}");
+            ok &= t.passes();
+        }
+        Err(e) => return report(e),
+    }
+    if ok {
+        println!("all checks pass");
+        ExitCode::SUCCESS
+    } else {
+        println!("some checks FAIL");
+        ExitCode::from(1)
+    }
+}

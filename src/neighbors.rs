@@ -1,0 +1,243 @@
+//! Neighbour search: a Verlet list with a skin, built from cell lists.
+//!
+//! Each rebuild bins the particles into cells at least one cut-off wide,
+//! sorts the particle arrays by cell (so neighbours are close in memory) and
+//! stores, for every particle, all others within r_i + r_j + skin in one
+//! compressed array. The list stays valid until some particle has moved
+//! half a skin. Every particle sees all its neighbours (a full list), so the
+//! force loop only reads shared data and parallelises without atomics.
+
+use crate::particles::{Particles, Vec3};
+use crate::walls::Domain;
+use rayon::prelude::*;
+
+/// Verlet neighbour list over cell lists.
+#[derive(Debug, Clone)]
+pub struct NeighborList {
+    skin: f64,
+    dims: [usize; 3],
+    cell_width: Vec3,
+    /// Neighbour cells of each cell (itself included), without repeats.
+    cell_neighbors: Vec<Vec<u32>>,
+    offsets: Vec<u32>,
+    neighbors: Vec<u32>,
+    /// Per slot, bit w set if wall w of the domain is within r + skin.
+    wall_mask: Vec<u8>,
+    reference: Vec<Vec3>,
+    /// Number of builds so far.
+    pub builds: u64,
+}
+
+impl NeighborList {
+    /// A list for particles up to `max_diameter` (m) with a `skin` (m).
+    pub fn new(domain: &Domain, max_diameter: f64, skin: f64) -> NeighborList {
+        let cutoff = max_diameter + skin;
+        let lengths = domain.lengths();
+        let dims = [0, 1, 2].map(|a| ((lengths[a] / cutoff).floor() as usize).clamp(1, 1 << 10));
+        let cell_width = Vec3::new(lengths.x / dims[0] as f64, lengths.y / dims[1] as f64, lengths.z / dims[2] as f64);
+        let n_cells = dims[0] * dims[1] * dims[2];
+        let cell_neighbors = (0..n_cells)
+            .map(|c| {
+                let (cx, cy, cz) = (c % dims[0], (c / dims[0]) % dims[1], c / (dims[0] * dims[1]));
+                let mut list = Vec::with_capacity(27);
+                for dz in -1i64..=1 {
+                    for dy in -1i64..=1 {
+                        for dx in -1i64..=1 {
+                            let idx = [cx as i64 + dx, cy as i64 + dy, cz as i64 + dz];
+                            let mut cell = [0usize; 3];
+                            let mut inside = true;
+                            for a in 0..3 {
+                                let n = dims[a] as i64;
+                                if domain.periodic[a] {
+                                    cell[a] = idx[a].rem_euclid(n) as usize;
+                                } else if (0..n).contains(&idx[a]) {
+                                    cell[a] = idx[a] as usize;
+                                } else {
+                                    inside = false;
+                                }
+                            }
+                            if inside {
+                                list.push((cell[0] + dims[0] * (cell[1] + dims[1] * cell[2])) as u32);
+                            }
+                        }
+                    }
+                }
+                list.sort_unstable();
+                list.dedup();
+                list
+            })
+            .collect();
+        NeighborList {
+            skin,
+            dims,
+            cell_width,
+            cell_neighbors,
+            offsets: vec![0],
+            neighbors: Vec::new(),
+            wall_mask: Vec::new(),
+            reference: Vec::new(),
+            builds: 0,
+        }
+    }
+
+    /// Neighbours of slot `i`.
+    #[inline(always)]
+    pub fn of(&self, i: usize) -> &[u32] {
+        &self.neighbors[self.offsets[i] as usize..self.offsets[i + 1] as usize]
+    }
+
+    /// Bit mask of the walls near slot `i` (bit w: `domain.walls[w]`).
+    #[inline(always)]
+    pub fn walls_of(&self, i: usize) -> u8 {
+        self.wall_mask[i]
+    }
+
+    /// The skin, m.
+    pub fn skin(&self) -> f64 {
+        self.skin
+    }
+
+    /// Total number of listed (i, j) entries.
+    pub fn entries(&self) -> usize {
+        self.neighbors.len()
+    }
+
+    /// Largest displacement of a particle since the build, m (infinite if
+    /// the particle set changed). The list is exact while this is at most
+    /// half the skin.
+    pub fn max_displacement(&self, p: &Particles, parallel: bool) -> f64 {
+        if self.reference.len() != p.len() {
+            return f64::INFINITY;
+        }
+        let moved = |(x, r): (&Vec3, &Vec3)| (x - r).norm_squared();
+        let max2 = if parallel {
+            p.position.par_iter().zip(self.reference.par_iter()).map(moved).reduce(|| 0.0, f64::max)
+        } else {
+            p.position.iter().zip(self.reference.iter()).map(moved).fold(0.0, f64::max)
+        };
+        max2.sqrt()
+    }
+
+    fn cell_of(&self, domain: &Domain, x: &Vec3) -> usize {
+        let mut c = [0usize; 3];
+        for a in 0..3 {
+            let k = ((x[a] - domain.min[a]) / self.cell_width[a]).floor();
+            c[a] = (k.max(0.0) as usize).min(self.dims[a] - 1);
+        }
+        c[0] + self.dims[0] * (c[1] + self.dims[1] * c[2])
+    }
+
+    /// Sorts the particles by cell and rebuilds the list. Positions must be
+    /// wrapped into the box along periodic axes.
+    pub fn build(&mut self, p: &mut Particles, domain: &Domain, parallel: bool) {
+        let n_cells = self.cell_neighbors.len();
+        let cells: Vec<usize> = p.position.iter().map(|x| self.cell_of(domain, x)).collect();
+        let mut start = vec![0u32; n_cells + 1];
+        for &c in &cells {
+            start[c + 1] += 1;
+        }
+        for c in 0..n_cells {
+            start[c + 1] += start[c];
+        }
+        let mut fill = start.clone();
+        let mut order = vec![0u32; p.len()];
+        for (k, &c) in cells.iter().enumerate() {
+            order[fill[c] as usize] = k as u32;
+            fill[c] += 1;
+        }
+        p.permute(&order);
+        let sorted_cells: Vec<usize> = order.iter().map(|&k| cells[k as usize]).collect();
+
+        let lengths = domain.lengths();
+        let skin = self.skin;
+        let (position, radius) = (&p.position, &p.radius);
+        let list_of = |i: usize| -> Vec<u32> {
+            let mut out = Vec::new();
+            for &nc in &self.cell_neighbors[sorted_cells[i]] {
+                for j in start[nc as usize]..start[nc as usize + 1] {
+                    let j = j as usize;
+                    if j == i {
+                        continue;
+                    }
+                    let cut = radius[i] + radius[j] + skin;
+                    if domain.separation(&position[i], &position[j], &lengths).norm_squared() < cut * cut {
+                        out.push(j as u32);
+                    }
+                }
+            }
+            out
+        };
+        let lists: Vec<Vec<u32>> = if parallel {
+            (0..p.len()).into_par_iter().map(list_of).collect()
+        } else {
+            (0..p.len()).map(list_of).collect()
+        };
+        self.offsets.clear();
+        self.offsets.push(0);
+        self.neighbors.clear();
+        for l in &lists {
+            self.neighbors.extend_from_slice(l);
+            self.offsets.push(self.neighbors.len() as u32);
+        }
+        self.wall_mask.clear();
+        self.wall_mask.extend(p.position.iter().zip(&p.radius).map(|(x, &r)| {
+            domain
+                .walls
+                .iter()
+                .enumerate()
+                .filter(|(_, w)| w.distance(x) < r + skin)
+                .fold(0u8, |mask, (k, _)| mask | (1 << k))
+        }));
+        self.reference.clone_from(&p.position);
+        self.builds += 1;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::case::{Boundaries, DomainSpec, Face};
+    use rand::{Rng, SeedableRng};
+
+    /// The list must hold exactly the pairs a brute-force O(N^2) search finds,
+    /// for a polydisperse (10:1) set in a box periodic in x and y.
+    #[test]
+    fn list_matches_brute_force_with_periodic_polydisperse_particles() {
+        let spec = DomainSpec {
+            min: [0.0, 0.0, 0.0],
+            max: [1.0, 0.7, 1.3],
+            boundaries: Boundaries {
+                x_min: Face::Periodic,
+                x_max: Face::Periodic,
+                y_min: Face::Periodic,
+                y_max: Face::Periodic,
+                ..Default::default()
+            },
+        };
+        let domain = Domain::new(&spec);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let mut p = Particles::default();
+        for _ in 0..600 {
+            let r = if rng.random_bool(0.1) { 0.05 } else { 0.005 };
+            let x = Vec3::new(rng.random_range(0.0..1.0), rng.random_range(0.0..0.7), rng.random_range(0.0..1.3));
+            p.push(0, r, 1.0, x, Vec3::zeros());
+        }
+        let skin = 0.01;
+        let mut list = NeighborList::new(&domain, 0.1, skin);
+        list.build(&mut p, &domain, true);
+        let lengths = domain.lengths();
+        for i in 0..p.len() {
+            let mut expected: Vec<u32> = (0..p.len())
+                .filter(|&j| {
+                    let cut = p.radius[i] + p.radius[j] + skin;
+                    j != i && domain.separation(&p.position[i], &p.position[j], &lengths).norm() < cut
+                })
+                .map(|j| j as u32)
+                .collect();
+            let mut got = list.of(i).to_vec();
+            expected.sort_unstable();
+            got.sort_unstable();
+            assert_eq!(got, expected, "particle {i}");
+        }
+    }
+}

@@ -1,0 +1,59 @@
+//! Run outputs, written into one folder per run:
+//! - `series.csv`: system figures at every output time;
+//! - `positions.csv`, `contacts.csv`: per particle / per contact (opt-in);
+//! - `final_state.csv`: every particle at the end;
+//! - `summary.json`: wall time, steps, throughput, energies, stage timings.
+//!
+//! Rows are flushed as they are written, so an interrupted run keeps what
+//! it wrote. NetCDF fields join this module in a later version.
+
+mod series;
+mod summary;
+
+pub use series::{SeriesWriter, write_final_state};
+pub use summary::write_summary;
+
+use std::io;
+use std::path::{Path, PathBuf};
+
+/// Files that mark a folder as holding a previous run.
+const RUN_FILES: [&str; 5] = ["series.csv", "positions.csv", "contacts.csv", "final_state.csv", "summary.json"];
+
+/// An output folder problem, reported with exit code 2.
+#[derive(Debug)]
+pub struct OutputError {
+    /// Folder or file.
+    pub path: PathBuf,
+    /// What went wrong and what to do.
+    pub message: String,
+}
+
+impl std::fmt::Display for OutputError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "output error at {}: {}", self.path.display(), self.message)
+    }
+}
+
+impl std::error::Error for OutputError {}
+
+/// Creates the output folder; refuses one that holds a previous run's files
+/// unless `force`, so results are never overwritten by accident.
+pub fn prepare_folder(dir: &Path, force: bool) -> Result<(), OutputError> {
+    if !force && let Some(existing) = RUN_FILES.iter().map(|f| dir.join(f)).find(|f| f.exists()) {
+        return Err(OutputError {
+            path: existing,
+            message: "a previous run's output is there; pass --out with another folder, or --force to replace it"
+                .into(),
+        });
+    }
+    std::fs::create_dir_all(dir).map_err(|e| OutputError {
+        path: dir.to_path_buf(),
+        message: format!("cannot create the output folder: {e}"),
+    })?;
+    Ok(())
+}
+
+/// Wraps an I/O error with its path.
+pub fn io_error(path: &Path, e: io::Error) -> OutputError {
+    OutputError { path: path.to_path_buf(), message: format!("cannot write: {e}") }
+}

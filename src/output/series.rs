@@ -1,0 +1,132 @@
+//! CSV time series: system figures, positions and contacts.
+
+use super::{OutputError, io_error};
+use crate::diagnostics::Snapshot;
+use crate::simulation::Simulation;
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+/// Header of `series.csv`.
+pub const SERIES_HEADER: &str = "time_s,steps,dt_s,particles,contacts,kinetic_J,potential_J,elastic_J,\
+dissipated_J,energy_drift_J,max_overlap_over_d,floor_force_N,weight_N";
+
+struct Csv {
+    path: PathBuf,
+    out: BufWriter<File>,
+}
+
+impl Csv {
+    fn create(dir: &Path, name: &str, header: &str) -> Result<Csv, OutputError> {
+        let path = dir.join(name);
+        let file = File::create(&path).map_err(|e| io_error(&path, e))?;
+        let mut csv = Csv { path, out: BufWriter::new(file) };
+        writeln!(csv.out, "{header}").map_err(|e| io_error(&csv.path, e))?;
+        Ok(csv)
+    }
+    fn flush(&mut self) -> Result<(), OutputError> {
+        self.out.flush().map_err(|e| io_error(&self.path, e))
+    }
+}
+
+/// Writes the CSV files of a run, one block of rows per output time.
+pub struct SeriesWriter {
+    series: Csv,
+    positions: Option<Csv>,
+    contacts: Option<Csv>,
+    initial_energy: Option<f64>,
+}
+
+impl SeriesWriter {
+    /// Opens `series.csv` and, if asked, `positions.csv` and `contacts.csv` in `dir`.
+    pub fn create(dir: &Path, positions: bool, contacts: bool) -> Result<SeriesWriter, OutputError> {
+        Ok(SeriesWriter {
+            series: Csv::create(dir, "series.csv", SERIES_HEADER)?,
+            positions: positions
+                .then(|| Csv::create(dir, "positions.csv", "time_s,id,x_m,y_m,z_m,vx_m_s,vy_m_s,vz_m_s"))
+                .transpose()?,
+            contacts: contacts
+                .then(|| Csv::create(dir, "contacts.csv", "time_s,a,b,overlap_m,overlap_over_d,force_N"))
+                .transpose()?,
+            initial_energy: None,
+        })
+    }
+
+    /// Mechanical energy at the first record, J.
+    pub fn initial_energy(&self) -> Option<f64> {
+        self.initial_energy
+    }
+
+    /// Appends the rows of one output time and flushes them.
+    pub fn record(&mut self, sim: &Simulation, snap: &Snapshot) -> Result<(), OutputError> {
+        let e0 = *self.initial_energy.get_or_insert(snap.mechanical());
+        let drift = snap.mechanical() + snap.dissipated - e0;
+        let path = self.series.path.clone();
+        writeln!(
+            self.series.out,
+            "{:.12e},{},{:.6e},{},{},{:.12e},{:.12e},{:.12e},{:.12e},{:.6e},{:.12e},{:.12e},{:.12e}",
+            snap.time,
+            sim.steps,
+            sim.current_step(),
+            sim.particles.len(),
+            snap.contacts.len(),
+            snap.kinetic,
+            snap.potential,
+            snap.elastic,
+            snap.dissipated,
+            drift,
+            snap.max_overlap,
+            snap.wall_force("z_min"),
+            snap.weight
+        )
+        .map_err(|e| io_error(&path, e))?;
+        self.series.flush()?;
+        if let Some(csv) = &mut self.positions {
+            let p = &sim.particles;
+            let mut order: Vec<usize> = (0..p.len()).collect();
+            order.sort_by_key(|&k| p.id[k]);
+            for k in order {
+                let (x, v) = (p.position[k], p.velocity[k]);
+                writeln!(
+                    csv.out,
+                    "{:.12e},{},{:.15e},{:.15e},{:.15e},{:.9e},{:.9e},{:.9e}",
+                    snap.time, p.id[k], x.x, x.y, x.z, v.x, v.y, v.z
+                )
+                .map_err(|e| io_error(&csv.path, e))?;
+            }
+            csv.flush()?;
+        }
+        if let Some(csv) = &mut self.contacts {
+            for c in &snap.contacts {
+                let b = c.b.map_or(c.wall.to_string(), |b| b.to_string());
+                writeln!(
+                    csv.out,
+                    "{:.12e},{},{},{:.12e},{:.12e},{:.12e}",
+                    snap.time, c.a, b, c.overlap, c.relative_overlap, c.force
+                )
+                .map_err(|e| io_error(&csv.path, e))?;
+            }
+            csv.flush()?;
+        }
+        Ok(())
+    }
+}
+
+/// Writes `final_state.csv`: every particle, ordered by id.
+pub fn write_final_state(dir: &Path, sim: &Simulation) -> Result<(), OutputError> {
+    let mut csv =
+        Csv::create(dir, "final_state.csv", "id,material,radius_m,x_m,y_m,z_m,vx_m_s,vy_m_s,vz_m_s,first_contact_s")?;
+    let p = &sim.particles;
+    let mut order: Vec<usize> = (0..p.len()).collect();
+    order.sort_by_key(|&k| p.id[k]);
+    for k in order {
+        let (x, v) = (p.position[k], p.velocity[k]);
+        writeln!(
+            csv.out,
+            "{},{},{:.12e},{:.15e},{:.15e},{:.15e},{:.9e},{:.9e},{:.9e},{:.12e}",
+            p.id[k], p.material[k], p.radius[k], x.x, x.y, x.z, v.x, v.y, v.z, p.first_contact[k]
+        )
+        .map_err(|e| io_error(&csv.path, e))?;
+    }
+    csv.flush()
+}

@@ -1,0 +1,110 @@
+//! Particle state as a structure of arrays.
+//!
+//! Arrays are indexed by a slot that the neighbour search may permute to keep
+//! spatial neighbours close in memory; `id` is the stable name of a particle
+//! that every output uses.
+
+use nalgebra::Vector3;
+
+/// Three-vector of f64 (m, m/s or N depending on the array).
+pub type Vec3 = Vector3<f64>;
+
+/// All particles, one array per quantity.
+#[derive(Debug, Clone, Default)]
+pub struct Particles {
+    /// Stable identifier, 0-based in case-file order.
+    pub id: Vec<u32>,
+    /// Index into the case's materials.
+    pub material: Vec<u16>,
+    /// Radius, m.
+    pub radius: Vec<f64>,
+    /// Mass, kg.
+    pub mass: Vec<f64>,
+    /// 1 / mass, 1/kg.
+    pub inv_mass: Vec<f64>,
+    /// Centre, m (high part; the true centre is position + position_low).
+    pub position: Vec<Vec3>,
+    /// Low-order part of the centre, m (|.| <= half an ulp of `position`):
+    /// compensated summation keeps the increments that rounding would drop,
+    /// so contact overlaps of 1e-11 m are resolved far below the ~1e-19 m
+    /// spacing of doubles near 1 mm.
+    pub position_low: Vec<Vec3>,
+    /// Velocity, m/s.
+    pub velocity: Vec<Vec3>,
+    /// Contact force, N (body forces are integrated exactly, not stored).
+    pub force: Vec<Vec3>,
+    /// Stokes relaxation time m / (6 pi mu r), s (infinite without drag).
+    pub relaxation_time: Vec<f64>,
+    /// Time of the particle's first contact, s (NaN until it has one),
+    /// interpolated inside the step from the overlap and closing speed.
+    pub first_contact: Vec<f64>,
+}
+
+impl Particles {
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.id.len()
+    }
+
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.id.is_empty()
+    }
+
+    /// Appends a particle of `density` (kg/m^3) at rest or moving.
+    pub fn push(&mut self, material: u16, radius: f64, density: f64, position: Vec3, velocity: Vec3) {
+        let mass = density * 4.0 / 3.0 * std::f64::consts::PI * radius.powi(3);
+        self.id.push(self.id.len() as u32);
+        self.material.push(material);
+        self.radius.push(radius);
+        self.mass.push(mass);
+        self.inv_mass.push(1.0 / mass);
+        self.position.push(position);
+        self.position_low.push(Vec3::zeros());
+        self.velocity.push(velocity);
+        self.force.push(Vec3::zeros());
+        self.relaxation_time.push(f64::INFINITY);
+        self.first_contact.push(f64::NAN);
+    }
+
+    /// Reorders every array so that new slot `k` holds old slot `order[k]`.
+    pub fn permute(&mut self, order: &[u32]) {
+        fn apply<T: Copy>(v: &mut Vec<T>, order: &[u32]) {
+            let permuted: Vec<T> = order.iter().map(|&k| v[k as usize]).collect();
+            *v = permuted;
+        }
+        apply(&mut self.id, order);
+        apply(&mut self.material, order);
+        apply(&mut self.radius, order);
+        apply(&mut self.mass, order);
+        apply(&mut self.inv_mass, order);
+        apply(&mut self.position, order);
+        apply(&mut self.position_low, order);
+        apply(&mut self.velocity, order);
+        apply(&mut self.force, order);
+        apply(&mut self.relaxation_time, order);
+        apply(&mut self.first_contact, order);
+    }
+
+    /// Removes the particles whose slot is flagged, keeping the others' order.
+    pub fn retain(&mut self, keep: &[bool]) {
+        let order: Vec<u32> = (0..self.len() as u32).filter(|&k| keep[k as usize]).collect();
+        self.permute(&order);
+    }
+
+    /// Vector from slot `j` to slot `i` including the low-order parts, m,
+    /// given the high-order separation `high` (periodic images applied).
+    #[inline(always)]
+    pub fn refine(&self, high: Vec3, i: usize, j: usize) -> Vec3 {
+        high + (self.position_low[i] - self.position_low[j])
+    }
+
+    /// Slot of each id: `slot_of[id] = slot` (ids of lost particles map to None).
+    pub fn slots_by_id(&self, id_count: usize) -> Vec<Option<usize>> {
+        let mut slots = vec![None; id_count];
+        for (slot, &id) in self.id.iter().enumerate() {
+            slots[id as usize] = Some(slot);
+        }
+        slots
+    }
+}

@@ -1,0 +1,420 @@
+//! The simulation and its time step, which reads as the algorithm:
+//! integrate (first half), neighbour search, contact forces, fluid coupling
+//! (none in the decoupled model: the fluid is at rest and its drag is part
+//! of the exact drift), integrate (second half), step control, checks.
+
+use crate::case::{Case, CaseError, TimeStepSpec};
+use crate::contact::{ContactModel, ContactStats, normal};
+use crate::integrate::{BodyForces, DriftReport, Integrator, StepControl, StepPolicy, relaxation_time};
+use crate::neighbors::NeighborList;
+use crate::particles::{Particles, Vec3};
+use crate::setup;
+use crate::walls::Domain;
+use std::fmt;
+use std::time::{Duration, Instant};
+
+/// A run that went wrong: which particle, when, and the likely cause.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Blowup {
+    /// Id of the particle.
+    pub particle: u32,
+    /// Simulated time, s.
+    pub time: f64,
+    /// What happened and what to do.
+    pub cause: String,
+}
+
+impl fmt::Display for Blowup {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "simulation failed at t = {:.9e} s on particle {}: {}", self.time, self.particle, self.cause)
+    }
+}
+
+impl std::error::Error for Blowup {}
+
+/// Overlap, relative to the smaller diameter, above which a run stops.
+pub const RUNAWAY_OVERLAP: f64 = 0.1;
+
+/// Wall-clock time spent in each stage. Timed on one step in
+/// `SAMPLE_EVERY` (a clock read costs as much as a small step) and scaled.
+#[derive(Debug, Clone, Default)]
+pub struct Counters {
+    /// Neighbour-list checks and rebuilds.
+    pub neighbor_search: Duration,
+    /// Contact force loop.
+    pub contact_forces: Duration,
+    /// Kicks and drift.
+    pub integration: Duration,
+    /// Writing outputs (timed on every output).
+    pub output: Duration,
+    sampled_steps: u64,
+}
+
+/// One step in this many is timed.
+const SAMPLE_EVERY: u64 = 16;
+
+impl Counters {
+    /// Estimated total time of a stage over `steps` steps.
+    pub fn scaled(&self, stage: Duration, steps: u64) -> Duration {
+        if self.sampled_steps == 0 { Duration::ZERO } else { stage.mul_f64(steps as f64 / self.sampled_steps as f64) }
+    }
+}
+
+/// Derived figures of a case: what `sedem check` prints.
+#[derive(Debug, Clone)]
+pub struct Figures {
+    /// Number of particles.
+    pub particles: usize,
+    /// Smallest and largest mass, kg.
+    pub mass_range: (f64, f64),
+    /// Smallest and largest Stokes relaxation time, s (infinite without drag).
+    pub relaxation_range: (f64, f64),
+    /// Largest expected closing speed at impact, m/s, and how it was found.
+    pub impact_speed: (f64, &'static str),
+    /// Hertz collision time of the stiffest pair at that speed, s.
+    pub collision_time: f64,
+    /// Largest stable fixed step (collision time / 4), s.
+    pub stable_step: f64,
+    /// The step the run starts with (auto) or keeps (fixed), s.
+    pub step: f64,
+    /// Why that step.
+    pub step_reason: String,
+}
+
+/// A running simulation.
+pub struct Simulation {
+    /// Case name.
+    pub name: String,
+    /// The particles.
+    pub particles: Particles,
+    /// The box.
+    pub domain: Domain,
+    /// Contact laws.
+    pub contact: ContactModel,
+    /// Gravity, buoyancy and drag.
+    pub body: BodyForces,
+    /// Neighbour list.
+    pub neighbors: NeighborList,
+    integrator: Integrator,
+    step_control: StepControl,
+    /// Simulated time, s.
+    pub time: f64,
+    /// Steps taken.
+    pub steps: u64,
+    /// Energy dissipated by drag so far, J.
+    pub dissipated: f64,
+    /// Particles that left through open faces.
+    pub lost: usize,
+    /// Number of particles at the start (ids run 0..initial_count).
+    pub initial_count: usize,
+    /// Stage timings.
+    pub counters: Counters,
+    /// Derived figures.
+    pub figures: Figures,
+    /// The last force loop's statistics.
+    pub last_stats: ContactStats,
+    last_max_speed: f64,
+    smallest_step: f64,
+    parallel: bool,
+}
+
+/// Options that the command line may set over the case.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct RunOptions {
+    /// Override the case's time step, s.
+    pub time_step: Option<f64>,
+    /// Use the rayon pool (the caller installs it).
+    pub parallel: bool,
+}
+
+impl Simulation {
+    /// Builds a simulation from a validated case.
+    pub fn new(case: &Case, options: RunOptions) -> Result<Simulation, CaseError> {
+        let domain = Domain::new(&case.file.domain);
+        let mut particles = setup::build_particles(case, &domain)?;
+        let fluid = &case.file.fluid;
+        let gravity_vec = Vec3::from(case.file.gravity);
+        let gravity =
+            case.file.material.iter().map(|m| gravity_vec * (1.0 - fluid.density.unwrap_or(0.0) / m.density)).collect();
+        let drag = fluid.viscosity > 0.0;
+        if drag {
+            for k in 0..particles.len() {
+                particles.relaxation_time[k] = relaxation_time(particles.mass[k], particles.radius[k], fluid.viscosity);
+            }
+        }
+        let body = BodyForces { gravity, drag };
+        let contact = ContactModel::new(case);
+        let d_max = particles.radius.iter().fold(0.0f64, |m, &r| m.max(2.0 * r));
+        let skin = case.file.run.neighbor_skin * d_max;
+        for axis in 0..2 {
+            let length = domain.lengths()[axis];
+            if domain.periodic[axis] && length < 2.0 * (d_max + skin) {
+                return Err(CaseError::new(
+                    format!("domain.max[{axis}]"),
+                    format!(
+                        "the periodic length {length} m is under twice the largest diameter plus skin ({} m)",
+                        2.0 * (d_max + skin)
+                    ),
+                    "make the periodic box at least a few particle diameters wide",
+                ));
+            }
+        }
+        let figures_base = derive_figures(case, &particles, &body, &contact, &domain);
+        let (policy, step, step_reason) =
+            match options.time_step.map(TimeStepSpec::Fixed).unwrap_or(case.file.run.time_step) {
+                TimeStepSpec::Fixed(dt) => {
+                    if !(dt > 0.0 && dt.is_finite()) {
+                        return Err(CaseError::new(
+                            "run.time_step",
+                            format!("time step {dt} s is not positive"),
+                            "give a positive step",
+                        ));
+                    }
+                    if dt > figures_base.stable_step {
+                        return Err(CaseError::new(
+                            "run.time_step",
+                            format!(
+                                "the fixed step {dt:.3e} s exceeds the stability bound {:.3e} s (a quarter of the \
+                             {:.3e} s Hertz collision time at the expected impact speed {:.3e} m/s)",
+                                figures_base.stable_step, figures_base.collision_time, figures_base.impact_speed.0
+                            ),
+                            format!("use time_step = \"auto\" or a step below {:.3e} s", figures_base.stable_step),
+                        ));
+                    }
+                    (StepPolicy::Fixed(dt), dt, "fixed by the case".to_string())
+                }
+                TimeStepSpec::Named(_) => {
+                    let steps = case.file.run.steps_per_collision;
+                    let max_step = case.file.run.output_interval;
+                    let dt = (figures_base.collision_time / steps).min(max_step);
+                    let reason = format!(
+                        "auto: collision time {:.3e} s / {steps} steps while contacts are active or imminent; \
+                     free flight (exact) up to {max_step:.3e} s when no gap can close",
+                        figures_base.collision_time
+                    );
+                    (StepPolicy::Auto { steps_per_collision: steps, max_step }, dt, reason)
+                }
+            };
+        let stiffest = stiffest_measure(&particles, &contact);
+        let step_control = StepControl::new(policy, stiffest, gravity_vec.norm(), skin, step);
+        let figures = Figures { step, step_reason, ..figures_base };
+        let neighbors = NeighborList::new(&domain, d_max, skin);
+        let initial_count = particles.len();
+        let mut sim = Simulation {
+            name: case.name.clone(),
+            particles,
+            domain,
+            contact,
+            body,
+            neighbors,
+            integrator: Integrator::default(),
+            step_control,
+            time: 0.0,
+            steps: 0,
+            dissipated: 0.0,
+            lost: 0,
+            initial_count,
+            counters: Counters::default(),
+            figures,
+            last_stats: ContactStats {
+                touching: 0,
+                impact_measure: 0.0,
+                min_gap: f64::INFINITY,
+                max_overlap: (0.0, 0),
+            },
+            last_max_speed: 0.0,
+            smallest_step: f64::INFINITY,
+            parallel: options.parallel,
+        };
+        sim.rebuild_neighbors();
+        sim.last_stats = sim.compute_forces();
+        sim.last_max_speed = sim.particles.velocity.iter().fold(0.0f64, |m, v| m.max(v.norm()));
+        Ok(sim)
+    }
+
+    /// One time step of at most `limit` s; returns the step taken.
+    pub fn step(&mut self, limit: f64) -> Result<f64, Blowup> {
+        let wanted = self.step_control.next_step(&self.last_stats, self.last_max_speed);
+        let dt = wanted.min(limit);
+        let timed = self.steps.is_multiple_of(SAMPLE_EVERY);
+        let clock = Clock::start(timed);
+
+        let drift = self.integrator.kick_drift(&mut self.particles, &self.body, dt, self.parallel);
+        self.time += dt;
+        let t_integrate = clock.lap();
+
+        let mut displacement = self.neighbors.max_displacement(&self.particles, self.parallel);
+        if displacement > 0.5 * self.neighbors.skin() {
+            self.rebuild_neighbors();
+            displacement = 0.0;
+        }
+        let t_neighbors = clock.lap();
+
+        let mut stats = self.compute_forces();
+        // Pairs and walls not in the list are at least this far apart.
+        stats.min_gap = stats.min_gap.min(self.neighbors.skin() - 2.0 * displacement);
+        let t_contacts = clock.lap();
+
+        self.integrator.kick(&mut self.particles, dt, self.parallel);
+        let t_kick = clock.lap();
+
+        self.steps += 1;
+        self.dissipated += drift.dissipated;
+        self.smallest_step = self.smallest_step.min(dt);
+        if timed {
+            self.counters.integration += t_integrate + t_kick;
+            self.counters.neighbor_search += t_neighbors;
+            self.counters.contact_forces += t_contacts;
+            self.counters.sampled_steps += 1;
+        }
+        self.check(&drift, &stats, dt)?;
+        self.last_stats = stats;
+        self.last_max_speed = drift.max_speed;
+        Ok(dt)
+    }
+
+    /// Steps until simulated time reaches `target` (s). With a fixed step the
+    /// last step is not shortened: time stops at the first step at or past it.
+    pub fn advance_to(&mut self, target: f64) -> Result<(), Blowup> {
+        let fixed = matches!(self.step_control.policy, StepPolicy::Fixed(_));
+        while self.time < target * (1.0 - 1e-12) {
+            if fixed {
+                self.step(f64::INFINITY)?;
+            } else {
+                self.step(target - self.time)?;
+                if (target - self.time).abs() <= 1e-12 * target {
+                    self.time = target;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The step in force, s.
+    pub fn current_step(&self) -> f64 {
+        self.step_control.current()
+    }
+
+    /// Smallest step taken so far, s.
+    pub fn smallest_step(&self) -> f64 {
+        self.smallest_step
+    }
+
+    /// Whether the particle arrays are processed on the rayon pool.
+    pub fn parallel(&self) -> bool {
+        self.parallel
+    }
+
+    fn compute_forces(&mut self) -> ContactStats {
+        let auto = matches!(self.step_control.policy, StepPolicy::Auto { .. });
+        self.contact.compute(&mut self.particles, &self.neighbors, &self.domain, self.time, auto, self.parallel)
+    }
+
+    fn rebuild_neighbors(&mut self) {
+        for x in &mut self.particles.position {
+            self.domain.wrap(x);
+        }
+        if !self.domain.open_faces.is_empty() {
+            let keep: Vec<bool> = self.particles.position.iter().map(|x| !self.domain.has_left(x)).collect();
+            let leaving = keep.iter().filter(|&&k| !k).count();
+            if leaving > 0 {
+                self.particles.retain(&keep);
+                self.lost += leaving;
+            }
+        }
+        self.neighbors.build(&mut self.particles, &self.domain, self.parallel);
+        self.integrator.invalidate();
+    }
+
+    fn check(&self, drift: &DriftReport, stats: &ContactStats, dt: f64) -> Result<(), Blowup> {
+        if let Some(slot) = drift.non_finite {
+            return Err(Blowup {
+                particle: self.particles.id[slot],
+                time: self.time,
+                cause: format!(
+                    "its position or velocity is no longer finite (step {dt:.3e} s); the step is too large \
+                     for the contact stiffness: use time_step = \"auto\" or a smaller fixed step"
+                ),
+            });
+        }
+        let (overlap, slot) = stats.max_overlap;
+        if overlap > RUNAWAY_OVERLAP {
+            return Err(Blowup {
+                particle: self.particles.id[slot],
+                time: self.time,
+                cause: format!(
+                    "runaway overlap of {:.1} % of its diameter (step {dt:.3e} s); likely causes: a step too \
+                     large for the impact speed (use time_step = \"auto\" or a smaller step), or a modulus \
+                     too low for the load (raise material.modulus)",
+                    100.0 * overlap
+                ),
+            });
+        }
+        Ok(())
+    }
+}
+
+/// (K/m*)^2 of the stiffest pair the particles can form (a smallest
+/// particle against a smallest particle or against a wall).
+fn stiffest_measure(p: &Particles, contact: &ContactModel) -> f64 {
+    let Some(k) = (0..p.len()).min_by(|&a, &b| p.radius[a].total_cmp(&p.radius[b])) else {
+        return 0.0;
+    };
+    let modulus = contact.table.max_modulus();
+    let pair = normal::stiffness(modulus, 0.5 * p.radius[k]) * 2.0 * p.inv_mass[k];
+    let wall = normal::stiffness(modulus, p.radius[k]) * p.inv_mass[k];
+    pair.max(wall).powi(2)
+}
+
+fn derive_figures(case: &Case, p: &Particles, body: &BodyForces, contact: &ContactModel, domain: &Domain) -> Figures {
+    let range = |v: &[f64]| v.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &x| (lo.min(x), hi.max(x)));
+    let mass_range = range(&p.mass);
+    let relaxation_range = range(&p.relaxation_time);
+    let v_initial = p.velocity.iter().fold(0.0f64, |m, v| m.max(v.norm()));
+    let g = body.gravity.iter().fold(0.0f64, |m, g| m.max(g.norm()));
+    let impact_speed = if body.drag {
+        (relaxation_range.1 * g + v_initial, "terminal settling speed of the largest particle")
+    } else {
+        let height = domain.lengths().z;
+        ((2.0 * g * height).sqrt() + v_initial, "free fall over the box height (no drag)")
+    };
+    let measure = stiffest_measure(p, contact);
+    let collision_time = if impact_speed.0 > 0.0 && measure > 0.0 {
+        normal::collision_time_from_measure(measure * impact_speed.0)
+    } else {
+        f64::INFINITY
+    };
+    let stable_step = (collision_time / 4.0).min(case.file.run.end_time);
+    Figures {
+        particles: p.len(),
+        mass_range,
+        relaxation_range,
+        impact_speed,
+        collision_time,
+        stable_step,
+        step: 0.0,
+        step_reason: String::new(),
+    }
+}
+
+/// Laps of a stage clock that reads the time only on sampled steps.
+struct Clock {
+    last: Option<std::cell::Cell<Instant>>,
+}
+
+impl Clock {
+    fn start(timed: bool) -> Clock {
+        Clock { last: timed.then(|| std::cell::Cell::new(Instant::now())) }
+    }
+    fn lap(&self) -> Duration {
+        match &self.last {
+            Some(cell) => {
+                let now = Instant::now();
+                let d = now - cell.get();
+                cell.set(now);
+                d
+            }
+            None => Duration::ZERO,
+        }
+    }
+}

@@ -1,0 +1,226 @@
+//! The seed paper's column (`cases/column.toml`) against exact answers:
+//! equilibrium overlaps, landing times, and the inviscid bounce.
+
+use super::{Check, Table};
+use crate::case::{Case, CaseError};
+use crate::contact::normal;
+use crate::diagnostics;
+use crate::simulation::{Blowup, RunOptions, Simulation};
+use std::time::{Duration, Instant};
+
+/// The paper's case, as shipped in `cases/column.toml`.
+pub const COLUMN_CASE: &str = include_str!("../../cases/column.toml");
+
+/// Why a verification could not be run.
+#[derive(Debug)]
+pub enum VerifyError {
+    /// The case (or a `--dt`) was refused.
+    Case(CaseError),
+    /// The simulation failed.
+    Blowup(Blowup),
+}
+
+impl std::fmt::Display for VerifyError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            VerifyError::Case(e) => e.fmt(f),
+            VerifyError::Blowup(e) => e.fmt(f),
+        }
+    }
+}
+
+impl From<CaseError> for VerifyError {
+    fn from(e: CaseError) -> Self {
+        VerifyError::Case(e)
+    }
+}
+impl From<Blowup> for VerifyError {
+    fn from(e: Blowup) -> Self {
+        VerifyError::Blowup(e)
+    }
+}
+
+/// Tolerance on equilibrium overlaps at t = 1 s (the paper claims 1e-3).
+pub const OVERLAP_TOLERANCE: f64 = 1e-7;
+/// Tolerance on particle 0's first floor contact (exact Stokes fall).
+pub const FIRST_LANDING_TOLERANCE: f64 = 1e-6;
+/// Tolerance of later landings against the perfectly inelastic estimate,
+/// which ignores that the stack below still bounces.
+pub const LATER_LANDING_TOLERANCE: f64 = 5e-3;
+/// Tolerance on the apex height after 50 inviscid bounces.
+pub const BOUNCE_TOLERANCE: f64 = 1e-6;
+/// Steps per collision for the bounce check: velocity Verlet's energy error
+/// per Hertz impact falls steeply with the step (10 bounces: 4e-5 at 40
+/// steps, 5e-6 at 80, 1e-7 at 160, 1e-9 at 320), and 1e-6 over 50 bounces
+/// needs about 200.
+pub const BOUNCE_STEPS_PER_COLLISION: f64 = 200.0;
+
+/// Physical figures of the paper's particles.
+#[derive(Debug, Clone, Copy)]
+pub struct ColumnPhysics {
+    /// Radius, m.
+    pub radius: f64,
+    /// Mass, kg.
+    pub mass: f64,
+    /// Effective modulus, Pa.
+    pub modulus: f64,
+    /// |g|, m/s^2.
+    pub gravity: f64,
+    /// Stokes relaxation time, s.
+    pub tau: f64,
+    /// Terminal velocity, m/s.
+    pub terminal: f64,
+}
+
+impl ColumnPhysics {
+    /// Figures from the shipped case.
+    pub fn paper() -> ColumnPhysics {
+        let (radius, rho, modulus, gravity, mu) = (5e-5, 2500.0, 1e11, 9.81, 1e-3);
+        let mass = rho * 4.0 / 3.0 * std::f64::consts::PI * radius * radius * radius;
+        let tau = mass / (6.0 * std::f64::consts::PI * mu * radius);
+        ColumnPhysics { radius, mass, modulus, gravity, tau, terminal: gravity * tau }
+    }
+
+    /// Exact overlap (m) of pair k (between particles k-1 and k, k = 1..9),
+    /// which carries 10 - k particles; k = 0 is the floor contact (10).
+    pub fn equilibrium_overlap(&self, k: usize) -> f64 {
+        let (load, reduced_radius) = if k == 0 {
+            (10.0 * self.mass * self.gravity, self.radius)
+        } else {
+            ((10 - k) as f64 * self.mass * self.gravity, self.radius / 2.0)
+        };
+        normal::equilibrium_overlap(normal::stiffness(self.modulus, reduced_radius), load)
+    }
+
+    /// Time (s) to fall `distance` (m) from rest under Stokes drag:
+    /// solves v_t (t - tau (1 - e^(-t/tau))) = distance by Newton.
+    pub fn fall_time(&self, distance: f64) -> f64 {
+        let mut t = distance / self.terminal + self.tau;
+        for _ in 0..50 {
+            let f = self.terminal * (t + self.tau * (-t / self.tau).exp_m1()) - distance;
+            let df = self.terminal * (1.0 - (-t / self.tau).exp());
+            t -= f / df;
+        }
+        t
+    }
+}
+
+/// The column verification and its cost.
+#[derive(Debug, Clone)]
+pub struct ColumnRun {
+    /// Overlap and landing checks.
+    pub table: Table,
+    /// Steps taken.
+    pub steps: u64,
+    /// Wall time of the run.
+    pub wall: Duration,
+    /// Largest relative error over the ten equilibrium overlaps.
+    pub max_overlap_error: f64,
+    /// Relative error of particle 0's landing time.
+    pub first_landing_error: f64,
+}
+
+/// Runs the column to t = 1 s with the case's automatic step or `dt` (s).
+pub fn run_column(dt: Option<f64>) -> Result<ColumnRun, VerifyError> {
+    let case = Case::parse(COLUMN_CASE, "column")?;
+    let mut sim = Simulation::new(&case, RunOptions { time_step: dt, parallel: false })?;
+    let started = Instant::now();
+    sim.advance_to(case.file.run.end_time)?;
+    let wall = started.elapsed();
+    let snap = diagnostics::measure(&sim);
+    let phys = ColumnPhysics::paper();
+    let d = 2.0 * phys.radius;
+    let mut checks = Vec::new();
+    let overlap_of =
+        |a: u32, b: Option<u32>| snap.contacts.iter().find(|c| c.a == a && c.b == b).map_or(0.0, |c| c.overlap);
+    checks.push(Check {
+        quantity: "floor contact h/d".into(),
+        analytic: phys.equilibrium_overlap(0) / d,
+        simulated: overlap_of(0, None) / d,
+        tolerance: OVERLAP_TOLERANCE,
+    });
+    for k in 1..10u32 {
+        checks.push(Check {
+            quantity: format!("pair {}-{} h/d", k - 1, k),
+            analytic: phys.equilibrium_overlap(k as usize) / d,
+            simulated: overlap_of(k - 1, Some(k)) / d,
+            tolerance: OVERLAP_TOLERANCE,
+        });
+    }
+    let max_overlap_error = checks.iter().fold(0.0f64, |m, c| m.max(c.relative_error()));
+    let slots = sim.particles.slots_by_id(sim.initial_count);
+    for (k, slot) in slots.iter().enumerate().take(10) {
+        // Particle k starts at 0.1 + 0.2 k mm and touches the stack below
+        // (at rest, perfectly inelastic) when its centre is at 0.05 + 0.1 k mm.
+        let fall = 0.05e-3 + 0.1e-3 * k as f64;
+        let landed = slot.map_or(f64::NAN, |s| sim.particles.first_contact[s]);
+        checks.push(Check {
+            quantity: if k == 0 {
+                "landing of particle 0 (exact), s".into()
+            } else {
+                format!("landing of particle {k} (inelastic est.), s")
+            },
+            analytic: phys.fall_time(fall),
+            simulated: landed,
+            tolerance: if k == 0 { FIRST_LANDING_TOLERANCE } else { LATER_LANDING_TOLERANCE },
+        });
+    }
+    let first_landing_error = checks[10].relative_error();
+    let table = Table {
+        title: format!(
+            "column (cases/column.toml) at t = {} s, {} steps, step {}",
+            sim.time,
+            sim.steps,
+            dt.map_or("auto".to_string(), |dt| format!("{dt:e} s"))
+        ),
+        checks,
+    };
+    Ok(ColumnRun { table, steps: sim.steps, wall, max_overlap_error, first_landing_error })
+}
+
+/// The inviscid check: one paper particle released 0.05 mm above the floor
+/// with mu = 0 bounces elastically; the apex after `bounces` bounces must
+/// equal the first apex. Apexes are exact: between contacts the flight is
+/// integrated exactly, so z + v_z^2 / 2g right after separation is the apex.
+pub fn bounce(bounces: usize, steps_per_collision: f64) -> Result<Table, VerifyError> {
+    let case_text = COLUMN_CASE
+        .replace("time_step = \"auto\"", &format!("time_step = \"auto\"\nsteps_per_collision = {steps_per_collision}"))
+        .replace("viscosity = 1.0e-3", "viscosity = 0.0")
+        .replace("count = 10", "count = 1")
+        .replace("positions = true", "positions = false")
+        .replace("contacts = true", "contacts = false");
+    let case = Case::parse(&case_text, "bounce")?;
+    let mut sim = Simulation::new(&case, RunOptions::default())?;
+    let g = ColumnPhysics::paper().gravity;
+    let start = sim.particles.position[0].z;
+    let mut apexes = Vec::new();
+    let mut touching = false;
+    while apexes.len() < bounces {
+        sim.step(f64::INFINITY)?;
+        let now = sim.last_stats.touching > 0;
+        if touching && !now {
+            let (z, vz) = (sim.particles.position[0].z, sim.particles.velocity[0].z);
+            apexes.push(z + vz * vz / (2.0 * g));
+        }
+        touching = now;
+    }
+    let first = apexes[0];
+    let last = apexes[bounces - 1];
+    Ok(Table {
+        title: format!("inviscid bounce (mu = 0) on the floor, {bounces} bounces, {} steps", sim.steps),
+        checks: vec![
+            Check {
+                quantity: "first apex height / release height".into(),
+                analytic: 1.0,
+                simulated: first / start,
+                tolerance: BOUNCE_TOLERANCE,
+            },
+            Check {
+                quantity: format!("apex {bounces} / apex 1"),
+                analytic: 1.0,
+                simulated: last / first,
+                tolerance: BOUNCE_TOLERANCE,
+            },
+        ],
+    })
+}

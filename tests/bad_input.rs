@@ -1,0 +1,246 @@
+//! Bad input is refused by the `sedem` binary with exit code 2, without a
+//! panic, and with a message that names the offending key (or particle) and
+//! says how to fix it. Each test writes a small case into its own temporary
+//! folder and runs the built binary on it.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+/// The seed paper's column (cases/column.toml), shortened to 2 ms, outputs off.
+const BASE: &str = r#"
+name = "column"
+gravity = [0.0, 0.0, -9.81]
+
+[domain]
+min = [0.0, 0.0, 0.0]
+max = [1.0e-3, 1.0e-3, 2.5e-3]
+
+[fluid]
+viscosity = 1.0e-3
+coupling = false
+
+[[material]]
+name = "paper"
+density = 2500.0
+modulus = 1.0e11
+
+[[particles]]
+layout = "column"
+material = "paper"
+diameter = 1.0e-4
+base = [5.0e-4, 5.0e-4, 1.0e-4]
+spacing = 2.0e-4
+count = 10
+
+[run]
+end_time = 0.002
+output_interval = 1.0e-3
+time_step = "auto"
+
+[output]
+positions = false
+contacts = false
+"#;
+
+/// The particle block of `BASE`, for tests that replace it.
+const COLUMN_BLOCK: &str = r#"layout = "column"
+material = "paper"
+diameter = 1.0e-4
+base = [5.0e-4, 5.0e-4, 1.0e-4]
+spacing = 2.0e-4
+count = 10"#;
+
+/// `BASE` with its first `from` replaced by `to` (which must be there).
+fn edit(from: &str, to: &str) -> String {
+    assert!(BASE.contains(from), "the base case has no `{from}`");
+    BASE.replacen(from, to, 1)
+}
+
+/// `BASE` with an explicit block of 0.1 mm particles at `positions`.
+fn explicit(positions: &str) -> String {
+    let block = format!("layout = \"explicit\"\nmaterial = \"paper\"\ndiameter = 1.0e-4\npositions = {positions}");
+    edit(COLUMN_BLOCK, &block)
+}
+
+/// A fresh, empty folder for one test.
+fn scratch(test: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("sedem-bad-input-{}-{test}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("create the scratch folder");
+    dir
+}
+
+/// Writes `text` as `case.toml` in `dir` and returns its path.
+fn write_case(dir: &Path, text: &str) -> PathBuf {
+    let path = dir.join("case.toml");
+    std::fs::write(&path, text).expect("write the case");
+    path
+}
+
+/// Runs `sedem` in `dir` with `args`.
+fn sedem(dir: &Path, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_sedem")).current_dir(dir).args(args).output().expect("start the sedem binary")
+}
+
+/// Asserts `out` is a clean refusal: exit code 2, no panic, and a message
+/// holding `fix:` and every one of `names`.
+fn assert_refusal(out: &Output, names: &[&str]) {
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stderr.contains("panicked"), "sedem panicked:\n{stderr}");
+    assert_eq!(out.status.code(), Some(2), "exit code; stderr:\n{stderr}");
+    assert!(stderr.contains("fix:"), "no `fix:` in stderr:\n{stderr}");
+    for name in names {
+        assert!(stderr.contains(name), "stderr does not name `{name}`:\n{stderr}");
+    }
+}
+
+/// `sedem run` on `text` must be refused naming `names`, writing no output.
+fn assert_run_refused(test: &str, text: &str, names: &[&str]) {
+    let dir = scratch(test);
+    let case = write_case(&dir, text);
+    let out_dir = dir.join("out");
+    let out = sedem(&dir, &["run", case.to_str().unwrap(), "--out", out_dir.to_str().unwrap(), "--quiet"]);
+    assert_refusal(&out, names);
+    assert!(!out_dir.join("series.csv").exists(), "a refused case wrote series.csv");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn base_case_is_valid() {
+    let dir = scratch("base_case_is_valid");
+    let case = write_case(&dir, BASE);
+    let out = sedem(&dir, &["check", case.to_str().unwrap()]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "the base case must pass `sedem check`:\n{stderr}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn toml_syntax_error_is_refused_with_line_and_fix() {
+    let text = edit("viscosity = 1.0e-3", "viscosity = = 1.0e-3");
+    assert_run_refused("toml_syntax_error", &text, &["line 10"]);
+}
+
+#[test]
+fn unknown_top_level_key_is_refused_with_key_and_fix() {
+    let text = edit("gravity = ", "colour = \"red\"\ngravity = ");
+    assert_run_refused("unknown_top_level_key", &text, &["colour"]);
+}
+
+#[test]
+fn unknown_particle_key_is_refused_with_key_and_fix() {
+    let text = edit("count = 10", "count = 10\nshape = \"cube\"");
+    assert_run_refused("unknown_particle_key", &text, &["shape"]);
+}
+
+#[test]
+fn missing_viscosity_is_refused_with_key_and_fix() {
+    let text = edit("viscosity = 1.0e-3\n", "");
+    assert_run_refused("missing_viscosity", &text, &["viscosity"]);
+}
+
+#[test]
+fn string_for_a_number_is_refused_with_key_and_fix() {
+    let text = edit("density = 2500.0", "density = \"2500\"");
+    assert_run_refused("string_for_a_number", &text, &["density"]);
+}
+
+#[test]
+fn zero_diameter_is_refused_with_key_and_fix() {
+    let text = edit("diameter = 1.0e-4", "diameter = 0.0");
+    assert_run_refused("zero_diameter", &text, &["particles[0].diameter"]);
+}
+
+#[test]
+fn negative_diameter_is_refused_with_key_and_fix() {
+    let text = edit("diameter = 1.0e-4", "diameter = -1.0e-4");
+    assert_run_refused("negative_diameter", &text, &["particles[0].diameter"]);
+}
+
+#[test]
+fn negative_density_is_refused_with_key_and_fix() {
+    let text = edit("density = 2500.0", "density = -2500.0");
+    assert_run_refused("negative_density", &text, &["material[0].density"]);
+}
+
+#[test]
+fn zero_modulus_is_refused_with_key_and_fix() {
+    let text = edit("modulus = 1.0e11", "modulus = 0.0");
+    assert_run_refused("zero_modulus", &text, &["material[0].modulus"]);
+}
+
+#[test]
+fn negative_viscosity_is_refused_with_key_and_fix() {
+    let text = edit("viscosity = 1.0e-3", "viscosity = -1.0e-3");
+    assert_run_refused("negative_viscosity", &text, &["fluid.viscosity"]);
+}
+
+#[test]
+fn particle_outside_the_box_is_refused_with_particle_and_fix() {
+    let text = explicit("[[5.0e-4, 5.0e-4, 1.0e-4], [5.0e-4, 5.0e-4, 3.0e-3]]");
+    assert_run_refused("particle_outside_the_box", &text, &["particles[0]", "particle 1", "outside"]);
+}
+
+#[test]
+fn overlapping_particles_are_refused_with_particles_and_fix() {
+    let text = explicit("[[5.0e-4, 5.0e-4, 1.0e-4], [5.0e-4, 5.0e-4, 1.5e-4]]");
+    assert_run_refused("overlapping_particles", &text, &["particles[0]", "particle 0", "particle 1", "overlap"]);
+}
+
+#[test]
+fn fixed_step_above_stability_bound_is_refused_with_key_and_fix() {
+    let text = edit("time_step = \"auto\"", "time_step = 1e-5");
+    assert_run_refused("fixed_step_above_bound", &text, &["run.time_step"]);
+}
+
+#[test]
+fn unknown_material_is_refused_with_key_and_fix() {
+    let text = edit("material = \"paper\"", "material = \"glass\"");
+    assert_run_refused("unknown_material", &text, &["particles[0].material", "glass"]);
+}
+
+#[test]
+fn output_interval_above_end_time_is_refused_with_key_and_fix() {
+    let text = edit("output_interval = 1.0e-3", "output_interval = 0.01");
+    assert_run_refused("output_interval_above_end_time", &text, &["run.output_interval"]);
+}
+
+#[test]
+fn coupling_is_refused_as_not_available_with_key_and_fix() {
+    let text = edit("coupling = false", "coupling = true");
+    assert_run_refused("coupling", &text, &["fluid.coupling"]);
+}
+
+#[test]
+fn check_on_a_bad_case_is_refused_with_key_and_fix() {
+    let dir = scratch("check_on_a_bad_case");
+    let case = write_case(&dir, &edit("density = 2500.0", "density = -2500.0"));
+    let out = sedem(&dir, &["check", case.to_str().unwrap()]);
+    assert_refusal(&out, &["material[0].density"]);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn previous_run_output_is_kept_unless_forced() {
+    let dir = scratch("previous_run_output");
+    let case = write_case(&dir, BASE);
+    let out_dir = dir.join("out");
+    std::fs::create_dir_all(&out_dir).expect("create the output folder");
+    let series = out_dir.join("series.csv");
+    let previous = "previous run's series\n";
+    std::fs::write(&series, previous).expect("write the previous series");
+    let args = ["run", case.to_str().unwrap(), "--out", out_dir.to_str().unwrap(), "--quiet"];
+
+    let out = sedem(&dir, &args);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stderr.contains("panicked"), "sedem panicked:\n{stderr}");
+    assert_eq!(out.status.code(), Some(2), "exit code; stderr:\n{stderr}");
+    assert!(stderr.contains("series.csv") && stderr.contains("--force"), "stderr:\n{stderr}");
+    assert_eq!(std::fs::read_to_string(&series).unwrap(), previous, "the previous series was touched");
+
+    let forced = sedem(&dir, &[&args[..], &["--force"]].concat());
+    let stderr = String::from_utf8_lossy(&forced.stderr);
+    assert_eq!(forced.status.code(), Some(0), "a forced run must succeed; stderr:\n{stderr}");
+    assert_ne!(std::fs::read_to_string(&series).unwrap(), previous, "--force did not replace the series");
+    let _ = std::fs::remove_dir_all(&dir);
+}
