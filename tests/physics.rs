@@ -1,0 +1,166 @@
+//! Physics checks against exact answers. Each test states its tolerance
+//! and why.
+
+use sedem::case::Case;
+use sedem::contact::normal;
+use sedem::simulation::{RunOptions, Simulation};
+use sedem::verify::column::{self, ColumnPhysics};
+
+fn simulation(text: &str) -> Simulation {
+    let case = Case::parse(text, "test").expect("valid case");
+    Simulation::new(&case, RunOptions::default()).expect("valid start")
+}
+
+/// The paper's column at t = 1 s: all ten equilibrium overlaps within 1e-7
+/// (the issue's bar; sedem reaches ~1e-9, the round-off floor with
+/// compensated positions), particle 0's landing within 1e-6 of the exact
+/// Stokes fall, later landings within 0.5 % of the inelastic estimate.
+#[test]
+fn column_matches_exact_equilibrium_and_landing_times() {
+    let run = column::run_column(None).expect("column runs");
+    println!("{}", run.table);
+    for check in &run.table.checks {
+        assert!(check.passes(), "{} off by {:.3e}", check.quantity, check.relative_error());
+    }
+}
+
+/// mu = 0: the apex after 50 bounces equals the first within 1e-6
+/// (velocity Verlet is symplectic; between contacts the flight is exact).
+#[test]
+fn inviscid_bounce_keeps_its_apex_height() {
+    let table = column::bounce(50, column::BOUNCE_STEPS_PER_COLLISION).expect("bounce runs");
+    println!("{table}");
+    assert!(table.passes());
+}
+
+const SINGLE: &str = r#"
+[domain]
+min = [0.0, 0.0, 0.0]
+max = [1.0e-3, 1.0e-3, 5.0e-3]
+[fluid]
+viscosity = 1.0e-3
+[[material]]
+name = "glass"
+density = 2500.0
+modulus = 1.0e11
+[[particles]]
+layout = "explicit"
+material = "glass"
+diameter = 1.0e-4
+positions = [[5.0e-4, 5.0e-4, 4.5e-3]]
+[run]
+end_time = 0.1
+output_interval = 0.01
+"#;
+
+/// Free fall from rest under gravity and Stokes drag is integrated exactly:
+/// after 0.1 s (72 relaxation times) the position matches
+/// z0 - v_t (t - tau (1 - e^(-t/tau))) within 1e-9 of the distance fallen.
+#[test]
+fn free_fall_matches_the_exact_stokes_solution() {
+    let mut sim = simulation(SINGLE);
+    sim.advance_to(0.1).unwrap();
+    let phys = ColumnPhysics::paper();
+    let t = sim.time;
+    let fallen = phys.terminal * (t - phys.tau * (1.0 - (-t / phys.tau).exp()));
+    let z = sim.particles.position[0].z + sim.particles.position_low[0].z;
+    let error = ((4.5e-3 - z) / fallen - 1.0).abs();
+    assert!(error < 1e-9, "relative error {error:.3e}");
+    // A contact-resolving step (t_c / 40 ~ 1.3e-8 s) would need ~7e6 steps;
+    // free flight is limited only by the neighbour skin.
+    assert!(sim.steps < 10_000, "free flight took {} steps", sim.steps);
+}
+
+/// Two equal spheres meet head on (no gravity, no drag): restitution 1
+/// within 1e-6 and time in contact within 1 % of the Hertz collision time.
+#[test]
+fn head_on_elastic_impact_has_unit_restitution_and_hertz_duration() {
+    let text = r#"
+gravity = [0.0, 0.0, 0.0]
+[domain]
+min = [0.0, 0.0, 0.0]
+max = [1.0e-3, 1.0e-3, 1.0e-3]
+[fluid]
+viscosity = 0.0
+[[material]]
+name = "glass"
+density = 2500.0
+modulus = 1.0e11
+[[particles]]
+layout = "explicit"
+material = "glass"
+diameter = 1.0e-4
+positions = [[4.0e-4, 5.0e-4, 5.0e-4], [6.0e-4, 5.0e-4, 5.0e-4]]
+velocities = [[0.01, 0.0, 0.0], [-0.01, 0.0, 0.0]]
+[run]
+end_time = 0.02
+output_interval = 0.001
+steps_per_collision = 200
+"#;
+    let mut sim = simulation(text);
+    let mut touching = false;
+    let (mut start, mut end) = (f64::NAN, f64::NAN);
+    while sim.time < 0.02 && end.is_nan() {
+        sim.step(f64::INFINITY).unwrap();
+        let now = sim.last_stats.touching > 0;
+        if now && !touching {
+            start = sim.particles.first_contact.iter().cloned().fold(f64::NAN, f64::max);
+        }
+        if touching && !now {
+            // Back off to the moment of separation along the exact flight.
+            let p = &sim.particles;
+            let gap = (p.position[1] - p.position[0]).norm() - 1e-4;
+            let speed = (p.velocity[1] - p.velocity[0]).norm();
+            end = sim.time - gap / speed;
+        }
+        touching = now;
+    }
+    let p = &sim.particles;
+    let restitution = (p.velocity[1] - p.velocity[0]).norm() / 0.02;
+    assert!((restitution - 1.0).abs() < 1e-6, "restitution {restitution}");
+    let m = p.mass[0];
+    let k = normal::stiffness(1e11, 2.5e-5);
+    let exact = normal::collision_time(k, m / 2.0, 0.02);
+    let duration = end - start;
+    assert!((duration / exact - 1.0).abs() < 0.01, "duration {duration:e} vs Hertz {exact:e}");
+}
+
+/// A restitution below 1 is met at any impact speed: the damping
+/// coefficient is calibrated on the dimensionless Hertz impact, which has
+/// no speed in it (Tsuji et al. 1992). Within 1 % at 0.01 and 0.1 m/s.
+#[test]
+fn damped_impact_meets_the_requested_restitution_at_any_speed() {
+    for speed in [0.01, 0.1] {
+        let text = format!(
+            r#"
+gravity = [0.0, 0.0, 0.0]
+[domain]
+min = [0.0, 0.0, 0.0]
+max = [1.0e-3, 1.0e-3, 1.0e-3]
+[fluid]
+viscosity = 0.0
+[[material]]
+name = "glass"
+density = 2500.0
+modulus = 1.0e11
+restitution = 0.6
+[[particles]]
+layout = "explicit"
+material = "glass"
+diameter = 1.0e-4
+positions = [[5.0e-4, 5.0e-4, 2.0e-4]]
+velocities = [[0.0, 0.0, -{speed}]]
+[run]
+end_time = 0.1
+output_interval = 0.001
+steps_per_collision = 200
+"#
+        );
+        let mut sim = simulation(&text);
+        while sim.particles.velocity[0].z < 0.0 || sim.last_stats.touching > 0 {
+            sim.step(f64::INFINITY).unwrap();
+        }
+        let e = sim.particles.velocity[0].z / speed;
+        assert!((e / 0.6 - 1.0).abs() < 0.01, "speed {speed}: restitution {e}");
+    }
+}
