@@ -71,11 +71,12 @@ fn free_fall_matches_the_exact_stokes_solution() {
     assert!(sim.steps < 10_000, "free flight took {} steps", sim.steps);
 }
 
-/// Two equal spheres meet head on (no gravity, no drag): restitution 1
-/// within 1e-6 and time in contact within 1 % of the Hertz collision time.
-#[test]
-fn head_on_elastic_impact_has_unit_restitution_and_hertz_duration() {
-    let text = r#"
+/// A weightless, drag-free impact in a 1 mm box: `restitution` for the
+/// material, explicit `positions` and `velocities` (TOML arrays), 200 steps
+/// per collision.
+fn impact_case(restitution: f64, positions: &str, velocities: &str) -> String {
+    format!(
+        r#"
 gravity = [0.0, 0.0, 0.0]
 [domain]
 min = [0.0, 0.0, 0.0]
@@ -86,21 +87,34 @@ viscosity = 0.0
 name = "glass"
 density = 2500.0
 modulus = 1.0e11
+restitution = {restitution}
 [[particles]]
 layout = "explicit"
 material = "glass"
 diameter = 1.0e-4
-positions = [[4.0e-4, 5.0e-4, 5.0e-4], [6.0e-4, 5.0e-4, 5.0e-4]]
-velocities = [[0.01, 0.0, 0.0], [-0.01, 0.0, 0.0]]
+positions = {positions}
+velocities = {velocities}
 [run]
-end_time = 0.02
+end_time = 0.1
 output_interval = 0.001
 steps_per_collision = 200
-"#;
-    let mut sim = simulation(text);
+"#
+    )
+}
+
+/// Two equal spheres meet head on (no gravity, no drag): restitution 1
+/// within 1e-6 and time in contact within 1 % of the Hertz collision time.
+#[test]
+fn head_on_elastic_impact_has_unit_restitution_and_hertz_duration() {
+    let text = impact_case(
+        1.0,
+        "[[4.0e-4, 5.0e-4, 5.0e-4], [6.0e-4, 5.0e-4, 5.0e-4]]",
+        "[[0.01, 0.0, 0.0], [-0.01, 0.0, 0.0]]",
+    );
+    let mut sim = simulation(&text);
     let mut touching = false;
     let (mut start, mut end) = (f64::NAN, f64::NAN);
-    while sim.time < 0.02 && end.is_nan() {
+    while sim.time < 0.1 && end.is_nan() {
         sim.step(f64::INFINITY).unwrap();
         let now = sim.last_stats.touching > 0;
         if now && !touching {
@@ -131,31 +145,7 @@ steps_per_collision = 200
 #[test]
 fn damped_impact_meets_the_requested_restitution_at_any_speed() {
     for speed in [0.01, 0.1] {
-        let text = format!(
-            r#"
-gravity = [0.0, 0.0, 0.0]
-[domain]
-min = [0.0, 0.0, 0.0]
-max = [1.0e-3, 1.0e-3, 1.0e-3]
-[fluid]
-viscosity = 0.0
-[[material]]
-name = "glass"
-density = 2500.0
-modulus = 1.0e11
-restitution = 0.6
-[[particles]]
-layout = "explicit"
-material = "glass"
-diameter = 1.0e-4
-positions = [[5.0e-4, 5.0e-4, 2.0e-4]]
-velocities = [[0.0, 0.0, -{speed}]]
-[run]
-end_time = 0.1
-output_interval = 0.001
-steps_per_collision = 200
-"#
-        );
+        let text = impact_case(0.6, "[[5.0e-4, 5.0e-4, 2.0e-4]]", &format!("[[0.0, 0.0, -{speed}]]"));
         let mut sim = simulation(&text);
         while sim.particles.velocity[0].z < 0.0 || sim.last_stats.touching > 0 {
             sim.step(f64::INFINITY).unwrap();
