@@ -263,6 +263,16 @@ pub struct RunSpec {
     /// Neighbour-list skin as a fraction of the largest diameter (default 0.1).
     #[serde(default = "default_skin")]
     pub neighbor_skin: f64,
+    /// The settled system counts as at rest, and stepping stops, once every
+    /// particle's Stokes stopping distance v tau stays below this fraction of
+    /// the smallest overlap for two relaxation times (default 1e-4; 0 never
+    /// stops). Needs drag.
+    #[serde(default = "default_rest_tolerance")]
+    pub rest_tolerance: f64,
+}
+
+fn default_rest_tolerance() -> f64 {
+    1e-4
 }
 
 fn default_time_step() -> TimeStepSpec {
@@ -504,6 +514,13 @@ fn validate(c: &CaseFile) -> Result<(), CaseError> {
         ));
     }
     positive("run.neighbor_skin", r.neighbor_skin, "neighbour skin (fraction of the largest diameter)")?;
+    if !(r.rest_tolerance.is_finite() && r.rest_tolerance >= 0.0) {
+        return Err(CaseError::new(
+            "run.rest_tolerance",
+            format!("rest tolerance must be >= 0, got {}", r.rest_tolerance),
+            "give a small fraction such as 1e-4, or 0 to step to the end",
+        ));
+    }
     Ok(())
 }
 

@@ -2,7 +2,7 @@
 //! wall reactions. They re-evaluate the contacts from the neighbour list, so
 //! the time loop carries none of this cost.
 
-use crate::contact::normal;
+use crate::contact::{normal, overlap};
 use crate::simulation::Simulation;
 
 /// One contact as reported in outputs.
@@ -80,8 +80,9 @@ pub fn measure(sim: &Simulation) -> Snapshot {
             if p.id[j] < p.id[i] {
                 continue;
             }
-            let dist = p.refine(sim.domain.separation(&p.position[i], &p.position[j], &lengths), i, j).norm();
-            let overlap = p.radius[i] + p.radius[j] - dist;
+            let high = sim.domain.separation(&p.position[i], &p.position[j], &lengths);
+            let low = p.position_low[i] - p.position_low[j];
+            let (overlap, _) = overlap::pair_overlap(&high, &low, p.radius[i] + p.radius[j]);
             if overlap > 0.0 {
                 let r_star = p.radius[i] * p.radius[j] / (p.radius[i] + p.radius[j]);
                 let k = normal::stiffness(table.modulus(p.material[i], p.material[j]), r_star);
@@ -97,7 +98,11 @@ pub fn measure(sim: &Simulation) -> Snapshot {
             }
         }
         for (w, wall) in sim.domain.walls.iter().enumerate() {
-            let overlap = p.radius[i] - wall.distance(&p.position[i]) - p.position_low[i][wall.axis] * wall.inward;
+            let overlap = overlap::wall_overlap(
+                wall.distance(&p.position[i]),
+                p.position_low[i][wall.axis] * wall.inward,
+                p.radius[i],
+            );
             if overlap > 0.0 {
                 let k = normal::stiffness(table.wall_modulus(p.material[i]), p.radius[i]);
                 let force = normal::force(k, overlap, overlap.sqrt());

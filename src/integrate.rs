@@ -65,25 +65,31 @@ impl FlightCoefficients {
 }
 
 /// What the drift learned: energy dissipated by drag, largest speed, and
-/// the first particle whose state stopped being finite.
+/// the first particle whose state stopped being finite. (Inside the parallel
+/// reduction `max_speed` and `max_displacement` hold squares.)
 #[derive(Debug, Clone, Copy)]
 pub struct DriftReport {
     /// Work done against Stokes drag during the drift, J.
     pub dissipated: f64,
     /// Largest particle speed after the drift, m/s.
     pub max_speed: f64,
+    /// Largest displacement in the step, m. At the map's fixed point it is
+    /// zero, while the synchronised velocity keeps an O(dt^2/tau) offset
+    /// g dt^2 / (12 tau) of the splitting, so rest is judged by this.
+    pub max_displacement: f64,
     /// Slot of a particle with a non-finite position or velocity.
     pub non_finite: Option<usize>,
 }
 
 impl DriftReport {
     fn none() -> Self {
-        DriftReport { dissipated: 0.0, max_speed: 0.0, non_finite: None }
+        DriftReport { dissipated: 0.0, max_speed: 0.0, max_displacement: 0.0, non_finite: None }
     }
     fn merge(self, o: Self) -> Self {
         DriftReport {
             dissipated: self.dissipated + o.dissipated,
             max_speed: self.max_speed.max(o.max_speed),
+            max_displacement: self.max_displacement.max(o.max_displacement),
             non_finite: self.non_finite.or(o.non_finite),
         }
     }
@@ -114,47 +120,34 @@ impl Integrator {
     /// exact drift under body forces for `dt` (s).
     pub fn kick_drift(&mut self, p: &mut Particles, body: &BodyForces, dt: f64, parallel: bool) -> DriftReport {
         self.prepare(p, body, dt);
-        let Particles { position, position_low, velocity, force, inv_mass, mass, material, .. } = p;
-        let (force, inv_mass, mass, material) = (&*force, &*inv_mass, &*mass, &*material);
-        let half = 0.5 * dt;
-        let flight = &self.flight;
-        let gravity = &body.gravity;
-        let drag = body.drag;
-        let one = |i: usize, x: &mut Vec3, low: &mut Vec3, v: &mut Vec3| -> DriftReport {
-            let g = gravity[material[i] as usize];
-            let v0 = *v + force[i] * (inv_mass[i] * half);
-            let (dx, v1) = if drag {
-                let c = flight[i];
-                (v0 * c.reach + g * c.settle, v0 * c.decay + g * c.reach)
-            } else {
-                (v0 * dt + g * (half * dt), v0 + g * dt)
-            };
-            // Compensated (Fast2Sum) update of the centre: x + low += dx.
-            let increment = dx + *low;
-            let x1 = *x + increment;
-            *low = increment - (x1 - *x);
-            let work_against_drag = 0.5 * mass[i] * (v0.norm_squared() - v1.norm_squared()) + mass[i] * g.dot(&dx);
-            let finite = x1.iter().chain(v1.iter()).all(|c| c.is_finite());
-            *x = x1;
-            *v = v1;
-            DriftReport { dissipated: work_against_drag, max_speed: v1.norm(), non_finite: (!finite).then_some(i) }
+        let step = Drift {
+            dt,
+            flight: &self.flight,
+            gravity: &body.gravity,
+            force: &p.force,
+            inv_mass: &p.inv_mass,
+            mass: &p.mass,
+            material: &p.material,
         };
-        if parallel {
-            position
-                .par_iter_mut()
-                .zip(position_low.par_iter_mut())
-                .zip(velocity.par_iter_mut())
+        let run = if body.drag { Drift::range::<true> } else { Drift::range::<false> };
+        let mut report = if parallel {
+            p.position
+                .par_chunks_mut(CHUNK)
+                .zip(p.position_low.par_chunks_mut(CHUNK))
+                .zip(p.velocity.par_chunks_mut(CHUNK))
                 .enumerate()
-                .map(|(i, ((x, low), v))| one(i, x, low, v))
+                .map(|(c, ((x, low), v))| run(&step, c * CHUNK, x, low, v))
                 .reduce(DriftReport::none, DriftReport::merge)
         } else {
-            position
-                .iter_mut()
-                .zip(position_low.iter_mut())
-                .zip(velocity.iter_mut())
-                .enumerate()
-                .fold(DriftReport::none(), |acc, (i, ((x, low), v))| acc.merge(one(i, x, low, v)))
+            run(&step, 0, &mut p.position, &mut p.position_low, &mut p.velocity)
+        };
+        report.max_speed = report.max_speed.sqrt();
+        report.max_displacement = report.max_displacement.sqrt();
+        if report.non_finite.is_some() {
+            report.non_finite =
+                p.position.iter().zip(&p.velocity).position(|(x, v)| !x.iter().chain(v.iter()).all(|c| c.is_finite()));
         }
+        report
     }
 
     /// Second half of the step: half kick with the new contact force.
@@ -170,6 +163,60 @@ impl Integrator {
             for (v, (f, w)) in velocity.iter_mut().zip(force.iter().zip(inv_mass.iter())) {
                 *v += f * (w * half);
             }
+        }
+    }
+}
+
+/// Particles per parallel task.
+const CHUNK: usize = 2048;
+
+/// Shared inputs of one drift.
+struct Drift<'a> {
+    dt: f64,
+    flight: &'a [FlightCoefficients],
+    gravity: &'a [Vec3],
+    force: &'a [Vec3],
+    inv_mass: &'a [f64],
+    mass: &'a [f64],
+    material: &'a [u16],
+}
+
+impl Drift<'_> {
+    /// Kick and drift of the slots `first..first + x.len()`. Reports the
+    /// largest squared speed, and `non_finite` = Some(first) if any state in
+    /// the range stopped being finite (the caller locates the particle).
+    fn range<const DRAG: bool>(&self, first: usize, x: &mut [Vec3], low: &mut [Vec3], v: &mut [Vec3]) -> DriftReport {
+        let half = 0.5 * self.dt;
+        let (mut dissipated, mut max_speed2, mut max_dx2, mut finite) = (0.0, 0.0f64, 0.0f64, true);
+        for k in 0..x.len() {
+            let i = first + k;
+            let g = self.gravity[self.material[i] as usize];
+            let v0 = v[k] + self.force[i] * (self.inv_mass[i] * half);
+            let (dx, v1) = if DRAG {
+                let c = self.flight[i];
+                (v0 * c.reach + g * c.settle, v0 * c.decay + g * c.reach)
+            } else {
+                (v0 * self.dt + g * (half * self.dt), v0 + g * self.dt)
+            };
+            // Compensated (Fast2Sum) update of the centre: x + low += dx.
+            let increment = dx + low[k];
+            let x1 = x[k] + increment;
+            low[k] = increment - (x1 - x[k]);
+            if DRAG {
+                dissipated += 0.5 * self.mass[i] * (v0.norm_squared() - v1.norm_squared()) + self.mass[i] * g.dot(&dx);
+            }
+            let speed2 = v1.norm_squared();
+            finite &= (x1.x + x1.y + x1.z).is_finite() & speed2.is_finite();
+            max_speed2 = max_speed2.max(speed2);
+            max_dx2 = max_dx2.max(dx.norm_squared());
+            x[k] = x1;
+            v[k] = v1;
+        }
+        DriftReport {
+            dissipated,
+            max_speed: max_speed2,
+            max_displacement: max_dx2,
+            non_finite: (!finite).then_some(first),
         }
     }
 }
@@ -200,12 +247,17 @@ pub struct StepControl {
     /// Neighbour skin, m.
     pub skin: f64,
     current: f64,
+    /// Largest squared impact measure q^2 whose collision time still allows
+    /// the current step (NaN until the first auto step).
+    measure_limit: f64,
+    /// Consecutive steps for which a larger step would have been acceptable.
+    growth_streak: u32,
 }
 
 impl StepControl {
     /// A controller; `initial` is the first step (s).
     pub fn new(policy: StepPolicy, stiffest: f64, gravity: f64, skin: f64, initial: f64) -> Self {
-        StepControl { policy, stiffest, gravity, skin, current: initial }
+        StepControl { policy, stiffest, gravity, skin, current: initial, measure_limit: f64::NAN, growth_streak: 0 }
     }
 
     /// The step in force now, s.
@@ -213,26 +265,32 @@ impl StepControl {
         self.current
     }
 
-    /// The step wanted for the next step given the contact statistics and
-    /// the largest speed (m/s): in auto mode the smallest of
-    /// - `max_step`;
-    /// - the step that keeps every displacement under a quarter skin;
+    /// The next step, given the contact statistics and the largest speed
+    /// (m/s). In auto mode a step L is acceptable when it is at most
+    /// - `max_step`, and the step that keeps every displacement under a
+    ///   quarter skin;
     /// - the current contacts' collision time / steps_per_collision (the
     ///   collision time of each contact from its closing speed and stored
     ///   elastic energy);
     /// - for contacts that have not begun: the largest step in which no gap
-    ///   can close (exact free flight, any length), but never less than the
-    ///   collision time of the stiffest pair at the largest possible closing
-    ///   speed / steps_per_collision.
+    ///   can close (exact free flight, any length), unless it also resolves
+    ///   an impact of the stiffest pair at the largest possible closing speed.
     ///
-    /// Steps are powers of two below `max_step`, and grow only when the want
-    /// exceeds the next level by 25 % and nothing touches, so the
-    /// integrator's cached coefficients are rarely recomputed.
+    /// Steps are powers of two below `max_step`: the step halves until it is
+    /// acceptable, and doubles when twice it would be acceptable, at once if
+    /// nothing touches, else only after that has held for four collision
+    /// times of steps (a step that changes inside a collision breaks the
+    /// symplectic energy balance of a bounce; resting contacts may coarsen). Collision times enter through
+    /// t_c <= L  <=>  q^2 >= (c / (N L))^10, so no power is evaluated per step.
     pub fn next_step(&mut self, stats: &ContactStats, max_speed: f64) -> f64 {
         let (steps, max_step) = match self.policy {
             StepPolicy::Fixed(dt) => return dt,
             StepPolicy::Auto { steps_per_collision, max_step } => (steps_per_collision, max_step),
         };
+        if self.measure_limit.is_nan() {
+            self.current = max_step;
+            self.measure_limit = (normal::measure_time_factor() / (steps * max_step)).powi(10);
+        }
         let g = self.gravity;
         let v_close = 2.0 * max_speed + g * self.current;
         // Largest T with a T + b T^2 <= budget.
@@ -245,27 +303,28 @@ impl StepControl {
                 f64::INFINITY
             }
         };
-        let skin_step = within(max_speed, 0.5 * g, 0.25 * self.skin);
-        let contact_step = if stats.touching > 0 {
-            normal::collision_time_from_measure(stats.impact_measure) / steps
-        } else {
-            f64::INFINITY
-        };
+        let free_limit = max_step.min(within(max_speed, 0.5 * g, 0.25 * self.skin));
         let gap_step = within(v_close, g, 0.5 * stats.min_gap.max(0.0));
-        let impact_step =
-            if v_close > 0.0 { normal::collision_time_from_measure(self.stiffest * v_close) / steps } else { 0.0 };
-        let want = max_step.min(skin_step).min(contact_step).min(gap_step.max(impact_step));
-        let mut level = max_step;
-        while level > want && level > 1e-300 {
-            level *= 0.5;
+        let impact = (self.stiffest * v_close).powi(2);
+        let acceptable = |step: f64, limit: f64| {
+            step <= free_limit
+                && (stats.touching == 0 || stats.impact_measure <= limit)
+                && (step <= gap_step || impact <= limit)
+        };
+        while !acceptable(self.current, self.measure_limit) && self.current > f64::MIN_POSITIVE {
+            self.current *= 0.5;
+            self.measure_limit *= 1024.0;
         }
-        // A step that changes inside a collision breaks the symplectic
-        // energy balance of the bounce, so it grows only between contacts.
-        let may_grow = stats.touching == 0 && want >= 2.5 * self.current;
-        if level < self.current || may_grow || self.current > max_step {
-            self.current = level;
+        if acceptable(2.0 * self.current, self.measure_limit / 1024.0) {
+            self.growth_streak += 1;
+            if stats.touching == 0 || self.growth_streak as f64 > 4.0 * steps {
+                self.current *= 2.0;
+                self.measure_limit /= 1024.0;
+                self.growth_streak = 0;
+            }
+        } else {
+            self.growth_streak = 0;
         }
-        self.current = self.current.min(max_step);
         self.current
     }
 }

@@ -92,13 +92,6 @@ impl Particles {
         self.permute(&order);
     }
 
-    /// Vector from slot `j` to slot `i` including the low-order parts, m,
-    /// given the high-order separation `high` (periodic images applied).
-    #[inline(always)]
-    pub fn refine(&self, high: Vec3, i: usize, j: usize) -> Vec3 {
-        high + (self.position_low[i] - self.position_low[j])
-    }
-
     /// Slot of each id: `slot_of[id] = slot` (ids of lost particles map to None).
     pub fn slots_by_id(&self, id_count: usize) -> Vec<Option<usize>> {
         let mut slots = vec![None; id_count];

@@ -116,6 +116,39 @@ pub struct Simulation {
     last_max_speed: f64,
     smallest_step: f64,
     parallel: bool,
+    rest: RestDetector,
+}
+
+/// Detects that the whole system has come to rest at its equilibrium, after
+/// which nothing can change (the decoupled model has no driving), so the
+/// remaining time is skipped. At rest means: for `2 tau_max` on end, every
+/// particle's Stokes stopping distance v tau_min stays below
+/// `rest_tolerance` times the smallest contact overlap. The amplitude of a
+/// contact oscillation is v / omega, smaller still by tau omega (~3600 for
+/// the paper's column, whose overlaps then sit within 3e-8 of equilibrium).
+#[derive(Debug, Clone)]
+struct RestDetector {
+    /// rest_tolerance / tau_min, 1/s (0: never at rest, e.g. without drag).
+    speed_per_overlap: f64,
+    /// How long the system must stay slow, s.
+    window: f64,
+    slow_since: Option<f64>,
+    since: Option<f64>,
+}
+
+impl RestDetector {
+    /// `max_speed` is the largest displacement in the last step over the step, m/s.
+    fn observe(&mut self, time: f64, max_speed: f64, stats: &ContactStats) {
+        let limit = if stats.touching > 0 { self.speed_per_overlap * stats.min_overlap } else { 0.0 };
+        if max_speed < limit {
+            let start = *self.slow_since.get_or_insert(time);
+            if time - start >= self.window {
+                self.since = Some(time);
+            }
+        } else {
+            self.slow_since = None;
+        }
+    }
 }
 
 /// Options that the command line may set over the case.
@@ -199,6 +232,12 @@ impl Simulation {
         let step_control = StepControl::new(policy, stiffest, gravity_vec.norm(), skin, step);
         let figures = Figures { step, step_reason, ..figures_base };
         let neighbors = NeighborList::new(&domain, d_max, skin);
+        let rest = RestDetector {
+            speed_per_overlap: if drag { case.file.run.rest_tolerance / figures_base.relaxation_range.0 } else { 0.0 },
+            window: 2.0 * figures_base.relaxation_range.1,
+            slow_since: None,
+            since: None,
+        };
         let initial_count = particles.len();
         let mut sim = Simulation {
             name: case.name.clone(),
@@ -216,15 +255,11 @@ impl Simulation {
             initial_count,
             counters: Counters::default(),
             figures,
-            last_stats: ContactStats {
-                touching: 0,
-                impact_measure: 0.0,
-                min_gap: f64::INFINITY,
-                max_overlap: (0.0, 0),
-            },
+            last_stats: ContactStats::none(),
             last_max_speed: 0.0,
             smallest_step: f64::INFINITY,
             parallel: options.parallel,
+            rest,
         };
         sim.rebuild_neighbors();
         sim.last_stats = sim.compute_forces();
@@ -268,6 +303,7 @@ impl Simulation {
             self.counters.sampled_steps += 1;
         }
         self.check(&drift, &stats, dt)?;
+        self.rest.observe(self.time, drift.max_displacement / dt, &stats);
         self.last_stats = stats;
         self.last_max_speed = drift.max_speed;
         Ok(dt)
@@ -278,6 +314,10 @@ impl Simulation {
     pub fn advance_to(&mut self, target: f64) -> Result<(), Blowup> {
         let fixed = matches!(self.step_control.policy, StepPolicy::Fixed(_));
         while self.time < target * (1.0 - 1e-12) {
+            if self.rest.since.is_some() {
+                self.time = self.time.max(target);
+                break;
+            }
             if fixed {
                 self.step(f64::INFINITY)?;
             } else {
@@ -293,6 +333,11 @@ impl Simulation {
     /// The step in force, s.
     pub fn current_step(&self) -> f64 {
         self.step_control.current()
+    }
+
+    /// Time from which the system was at rest and stepping stopped, s.
+    pub fn at_rest_since(&self) -> Option<f64> {
+        self.rest.since
     }
 
     /// Smallest step taken so far, s.

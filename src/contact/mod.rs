@@ -8,6 +8,7 @@
 
 pub mod damping;
 pub mod normal;
+pub mod overlap;
 
 use crate::case::Case;
 use crate::neighbors::NeighborList;
@@ -81,10 +82,13 @@ pub struct ContactStats {
     /// Number of touching (particle, neighbour-or-wall) entries; pair contacts
     /// count twice, once from each side.
     pub touching: usize,
-    /// Largest impact measure q = (K/m*)^2 v_eff over the contacts, where
-    /// v_eff^2 = v_n^2 + 2 U / m* (closing speed plus stored elastic energy):
-    /// the shortest collision time now in progress.
+    /// Largest squared impact measure q^2 = (K/m*)^4 v_eff^2 over the
+    /// contacts, where v_eff^2 = v_n^2 + 2 U / m* (closing speed plus stored
+    /// elastic energy): the shortest collision time now in progress is
+    /// `normal::collision_time_from_measure(q)`.
     pub impact_measure: f64,
+    /// Smallest overlap of a touching contact, m (infinite if none).
+    pub min_overlap: f64,
     /// Smallest gap between a listed pair or a sphere and a wall that do not
     /// touch, m (infinite if none).
     pub min_gap: f64,
@@ -93,13 +97,21 @@ pub struct ContactStats {
 }
 
 impl ContactStats {
-    fn none() -> Self {
-        ContactStats { touching: 0, impact_measure: 0.0, min_gap: f64::INFINITY, max_overlap: (0.0, usize::MAX) }
+    /// No contact seen.
+    pub fn none() -> Self {
+        ContactStats {
+            touching: 0,
+            impact_measure: 0.0,
+            min_overlap: f64::INFINITY,
+            min_gap: f64::INFINITY,
+            max_overlap: (0.0, usize::MAX),
+        }
     }
     fn merge(self, o: Self) -> Self {
         ContactStats {
             touching: self.touching + o.touching,
             impact_measure: self.impact_measure.max(o.impact_measure),
+            min_overlap: self.min_overlap.min(o.min_overlap),
             min_gap: self.min_gap.min(o.min_gap),
             max_overlap: if o.max_overlap.0 > self.max_overlap.0 { o.max_overlap } else { self.max_overlap },
         }
@@ -190,12 +202,13 @@ fn contact_force<D: NormalDamping>(c: &Touch, i: usize, time: f64, stats: &mut C
         magnitude = (magnitude + D::force(c.alpha, k, 1.0 / c.inv_reduced_mass, sqrt_h, approach)).max(0.0);
     }
     let k_over_m = k * c.inv_reduced_mass;
-    let v_eff = (approach * approach + 0.8 * k_over_m * c.overlap * c.overlap * sqrt_h).sqrt();
+    let v_eff2 = approach * approach + 0.8 * k_over_m * c.overlap * c.overlap * sqrt_h;
+    let k_over_m2 = k_over_m * k_over_m;
     stats.touching += 1;
-    stats.impact_measure = stats.impact_measure.max(k_over_m * k_over_m * v_eff);
-    let relative_overlap = c.overlap / c.smaller_diameter;
-    if relative_overlap > stats.max_overlap.0 {
-        stats.max_overlap = (relative_overlap, i);
+    stats.min_overlap = stats.min_overlap.min(c.overlap);
+    stats.impact_measure = stats.impact_measure.max(k_over_m2 * k_over_m2 * v_eff2);
+    if c.overlap > stats.max_overlap.0 * c.smaller_diameter {
+        stats.max_overlap = (c.overlap / c.smaller_diameter, i);
     }
     if first.is_nan() {
         // The contact began inside the last step: back off at the closing speed.
@@ -231,11 +244,12 @@ fn forces<D: NormalDamping, const TRACK_GAPS: bool>(
                 }
                 continue;
             }
-            // Touching: refine with the low-order parts of both centres.
-            let n = n + (position_low[i] - position_low[j]);
-            let dist = n.norm();
+            let (h, dist) = overlap::pair_overlap(&n, &(position_low[i] - position_low[j]), rsum);
+            if h <= 0.0 {
+                continue;
+            }
             let touch = Touch {
-                overlap: rsum - dist,
+                overlap: h,
                 unit: n / dist,
                 relative_velocity: vi - velocity[j],
                 reduced_radius: ri * radius[j] / rsum,
@@ -250,7 +264,7 @@ fn forces<D: NormalDamping, const TRACK_GAPS: bool>(
         while near_walls != 0 {
             let wall = &domain.walls[near_walls.trailing_zeros() as usize];
             near_walls &= near_walls - 1;
-            let gap = wall.distance(&xi) + position_low[i][wall.axis] * wall.inward - ri;
+            let gap = -overlap::wall_overlap(wall.distance(&xi), position_low[i][wall.axis] * wall.inward, ri);
             if gap >= 0.0 {
                 if TRACK_GAPS {
                     stats.min_gap = stats.min_gap.min(gap);

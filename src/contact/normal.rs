@@ -44,10 +44,16 @@ pub fn collision_time(stiffness: f64, reduced_mass: f64, speed: f64) -> f64 {
     COLLISION_TIME_FACTOR * peak_overlap(stiffness, reduced_mass, speed) / speed
 }
 
-/// Collision time from the "impact measure" q = (K/m*)^2 v that the force
-/// loop reduces (t_c is a decreasing function of q alone).
+/// The factor c in t_c = c q^(-1/5), with q = (K/m*)^2 v the "impact
+/// measure": c = 2.9432 (5/4)^(2/5).
+pub fn measure_time_factor() -> f64 {
+    COLLISION_TIME_FACTOR * 1.25f64.powf(0.4)
+}
+
+/// Collision time (s) from the impact measure q = (K/m*)^2 v (t_c is a
+/// decreasing function of q alone).
 pub fn collision_time_from_measure(q: f64) -> f64 {
-    COLLISION_TIME_FACTOR * 1.25f64.powf(0.4) * q.powf(-0.2)
+    measure_time_factor() * q.powf(-0.2)
 }
 
 #[cfg(test)]

@@ -32,6 +32,7 @@ pub fn write_summary(
         "particles": sim.particles.len(),
         "particles_lost": sim.lost,
         "smallest_step_s": sim.smallest_step(),
+        "at_rest_since_s": sim.at_rest_since(),
         "mean_step_s": sim.time / sim.steps.max(1) as f64,
         "step_rule": sim.figures.step_reason,
         "contact_model": sim.contact.describe(),
