@@ -72,13 +72,20 @@ impl Domain {
         self.max - self.min
     }
 
-    /// The shortest vector from `b` to `a` under the periodic images, m.
+    /// The shortest vector from `b` to `a` under the periodic images, m,
+    /// for centres inside the box or at most half a box outside it (true
+    /// between neighbour-list rebuilds, which wrap the centres).
     #[inline(always)]
     pub fn separation(&self, a: &Vec3, b: &Vec3, lengths: &Vec3) -> Vec3 {
         let mut d = a - b;
         for axis in 0..2 {
             if self.periodic[axis] {
-                d[axis] -= lengths[axis] * (d[axis] / lengths[axis]).round();
+                let half = 0.5 * lengths[axis];
+                if d[axis] > half {
+                    d[axis] -= lengths[axis];
+                } else if d[axis] < -half {
+                    d[axis] += lengths[axis];
+                }
             }
         }
         d

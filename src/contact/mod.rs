@@ -82,7 +82,7 @@ pub struct ContactStats {
     /// Number of touching (particle, neighbour-or-wall) entries; pair contacts
     /// count twice, once from each side.
     pub touching: usize,
-    /// Largest squared impact measure q^2 = (K/m*)^4 v_eff^2 over the
+    /// Largest squared impact measure (adaptive step only) q^2 = (K/m*)^4 v_eff^2 over the
     /// contacts, where v_eff^2 = v_n^2 + 2 U / m* (closing speed plus stored
     /// elastic energy): the shortest collision time now in progress is
     /// `normal::collision_time_from_measure(q)`.
@@ -150,7 +150,8 @@ impl ContactModel {
 
     /// Computes every particle's contact force into `particles.force`.
     /// `time` (s) stamps first contacts; `track_gaps` measures the smallest
-    /// gap for the adaptive step; `parallel` runs on the rayon pool.
+    /// gap and the impact measure for the adaptive step; `parallel` runs on
+    /// the rayon pool.
     pub fn compute(
         &self,
         particles: &mut Particles,
@@ -190,10 +191,17 @@ struct Touch {
     smaller_diameter: f64,
 }
 
-/// Force on `i` from one contact; records the contact in `stats` and
-/// stamps the particle's first contact time.
+/// Force on `i` from one contact; records the contact in `stats` (the
+/// impact measure only for the adaptive step) and stamps the particle's
+/// first contact time.
 #[inline(always)]
-fn contact_force<D: NormalDamping>(c: &Touch, i: usize, time: f64, stats: &mut ContactStats, first: &mut f64) -> Vec3 {
+fn contact_force<D: NormalDamping, const ADAPTIVE: bool>(
+    c: &Touch,
+    i: usize,
+    time: f64,
+    stats: &mut ContactStats,
+    first: &mut f64,
+) -> Vec3 {
     let k = normal::stiffness(c.modulus, c.reduced_radius);
     let sqrt_h = c.overlap.sqrt();
     let approach = -c.relative_velocity.dot(&c.unit);
@@ -229,8 +237,8 @@ fn forces<D: NormalDamping, const TRACK_GAPS: bool>(
     let Particles { position, position_low, velocity, radius, inv_mass, material, force, first_contact, .. } = p;
     let (position, position_low, velocity, radius, inv_mass, material) =
         (&*position, &*position_low, &*velocity, &*radius, &*inv_mass, &*material);
-    let kernel = |i: usize, f_out: &mut Vec3, first: &mut f64| -> ContactStats {
-        let mut stats = ContactStats::none();
+    let kernel = |i: usize, f_out: &mut Vec3, first: &mut f64, stats: &mut ContactStats| {
+        let stats = &mut *stats;
         let mut f = Vec3::zeros();
         let (xi, vi, ri, wi, mi) = (position[i], velocity[i], radius[i], inv_mass[i], material[i]);
         for &j in neighbors.of(i) {
@@ -258,7 +266,7 @@ fn forces<D: NormalDamping, const TRACK_GAPS: bool>(
                 alpha: table.alpha[mi as usize * table.materials + material[j] as usize],
                 smaller_diameter: 2.0 * ri.min(radius[j]),
             };
-            f += contact_force::<D>(&touch, i, time, &mut stats, first);
+            f += contact_force::<D, TRACK_GAPS>(&touch, i, time, stats, first);
         }
         let mut near_walls = neighbors.walls_of(i);
         while near_walls != 0 {
@@ -283,23 +291,28 @@ fn forces<D: NormalDamping, const TRACK_GAPS: bool>(
                 alpha: table.wall_alpha[mi as usize],
                 smaller_diameter: 2.0 * ri,
             };
-            f += contact_force::<D>(&touch, i, time, &mut stats, first);
+            f += contact_force::<D, TRACK_GAPS>(&touch, i, time, stats, first);
         }
         *f_out = f;
+    };
+    let range = |first: usize, forces: &mut [Vec3], firsts: &mut [f64]| {
+        let mut stats = ContactStats::none();
+        for (k, (f, t)) in forces.iter_mut().zip(firsts.iter_mut()).enumerate() {
+            kernel(first + k, f, t, &mut stats);
+        }
         stats
     };
     if parallel {
         force
-            .par_iter_mut()
-            .zip(first_contact.par_iter_mut())
+            .par_chunks_mut(CHUNK)
+            .zip(first_contact.par_chunks_mut(CHUNK))
             .enumerate()
-            .map(|(i, (f, first))| kernel(i, f, first))
+            .map(|(c, (f, t))| range(c * CHUNK, f, t))
             .reduce(ContactStats::none, ContactStats::merge)
     } else {
-        force
-            .iter_mut()
-            .zip(first_contact.iter_mut())
-            .enumerate()
-            .fold(ContactStats::none(), |acc, (i, (f, first))| acc.merge(kernel(i, f, first)))
+        range(0, force, first_contact)
     }
 }
+
+/// Particles per parallel task.
+const CHUNK: usize = 1024;
