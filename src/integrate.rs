@@ -272,9 +272,10 @@ impl StepControl {
     /// - the current contacts' collision time / steps_per_collision (the
     ///   collision time of each contact from its closing speed and stored
     ///   elastic energy);
-    /// - for contacts that have not begun: the largest step in which no gap
-    ///   can close (exact free flight, any length), unless it also resolves
-    ///   an impact of the stiffest pair at the largest possible closing speed.
+    /// - for contacts that have not begun: half the shortest time in which a
+    ///   gap could close at its pair's closing speed (exact free flight, any
+    ///   length), unless the step also resolves an impact of the stiffest
+    ///   pair at the largest possible closing speed.
     ///
     /// Steps are powers of two below `max_step`: the step halves until it is
     /// acceptable, and doubles when twice it would be acceptable, at once if
@@ -304,7 +305,7 @@ impl StepControl {
             }
         };
         let free_limit = max_step.min(within(max_speed, 0.5 * g, 0.25 * self.skin));
-        let gap_step = within(v_close, g, 0.5 * stats.min_gap.max(0.0));
+        let gap_step = 0.5 * stats.min_closing_time.max(0.0);
         let impact = (self.stiffest * v_close).powi(2);
         let acceptable = |step: f64, limit: f64| {
             step <= free_limit

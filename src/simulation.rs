@@ -4,7 +4,7 @@
 //! of the exact drift), integrate (second half), step control, checks.
 
 use crate::case::{Case, CaseError, TimeStepSpec};
-use crate::contact::{ContactModel, ContactStats, normal};
+use crate::contact::{ContactModel, ContactStats, closing_time, normal};
 use crate::integrate::{BodyForces, DriftReport, Integrator, StepControl, StepPolicy, relaxation_time};
 use crate::neighbors::NeighborList;
 use crate::particles::{Particles, Vec3};
@@ -287,7 +287,9 @@ impl Simulation {
 
         let mut stats = self.compute_forces();
         // Pairs and walls not in the list are at least this far apart.
-        stats.min_gap = stats.min_gap.min(self.neighbors.skin() - 2.0 * displacement);
+        let unlisted_gap = self.neighbors.skin() - 2.0 * displacement;
+        let unlisted = closing_time(unlisted_gap, 2.0 * drift.max_speed, self.step_control.gravity);
+        stats.min_closing_time = stats.min_closing_time.min(unlisted);
         let t_contacts = clock.lap();
 
         self.integrator.kick(&mut self.particles, dt, self.parallel);
@@ -352,7 +354,8 @@ impl Simulation {
 
     fn compute_forces(&mut self) -> ContactStats {
         let auto = matches!(self.step_control.policy, StepPolicy::Auto { .. });
-        self.contact.compute(&mut self.particles, &self.neighbors, &self.domain, self.time, auto, self.parallel)
+        let gravity = auto.then_some(self.step_control.gravity);
+        self.contact.compute(&mut self.particles, &self.neighbors, &self.domain, self.time, gravity, self.parallel)
     }
 
     fn rebuild_neighbors(&mut self) {

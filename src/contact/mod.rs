@@ -89,9 +89,11 @@ pub struct ContactStats {
     pub impact_measure: f64,
     /// Smallest overlap of a touching contact, m (infinite if none).
     pub min_overlap: f64,
-    /// Smallest gap between a listed pair or a sphere and a wall that do not
-    /// touch, m (infinite if none).
-    pub min_gap: f64,
+    /// Smallest time in which a listed pair, or a sphere and a wall, that do
+    /// not touch could close their gap at their relative speed plus what
+    /// gravity can add ([`closing_time`]), s (adaptive step only; infinite
+    /// if none).
+    pub min_closing_time: f64,
     /// Largest overlap relative to the smaller diameter, and its slot.
     pub max_overlap: (f64, usize),
 }
@@ -103,7 +105,7 @@ impl ContactStats {
             touching: 0,
             impact_measure: 0.0,
             min_overlap: f64::INFINITY,
-            min_gap: f64::INFINITY,
+            min_closing_time: f64::INFINITY,
             max_overlap: (0.0, usize::MAX),
         }
     }
@@ -112,7 +114,7 @@ impl ContactStats {
             touching: self.touching + o.touching,
             impact_measure: self.impact_measure.max(o.impact_measure),
             min_overlap: self.min_overlap.min(o.min_overlap),
-            min_gap: self.min_gap.min(o.min_gap),
+            min_closing_time: self.min_closing_time.min(o.min_closing_time),
             max_overlap: if o.max_overlap.0 > self.max_overlap.0 { o.max_overlap } else { self.max_overlap },
         }
     }
@@ -149,25 +151,27 @@ impl ContactModel {
     }
 
     /// Computes every particle's contact force into `particles.force`.
-    /// `time` (s) stamps first contacts; `track_gaps` measures the smallest
-    /// gap and the impact measure for the adaptive step; `parallel` runs on
-    /// the rayon pool.
+    /// `time` (s) stamps first contacts. Given `gravity` (the largest |g_eff|,
+    /// m/s^2) the loop also measures the closing times and impact measure
+    /// that the adaptive step needs; `parallel` runs on the rayon pool.
     pub fn compute(
         &self,
         particles: &mut Particles,
         neighbors: &NeighborList,
         domain: &Domain,
         time: f64,
-        track_gaps: bool,
+        gravity: Option<f64>,
         parallel: bool,
     ) -> ContactStats {
+        let track_gaps = gravity.is_some();
+        let gravity = gravity.unwrap_or(0.0);
         let kernel = match (self.damping, track_gaps) {
             (DampingLaw::Undamped, false) => forces::<Undamped, false>,
             (DampingLaw::Undamped, true) => forces::<Undamped, true>,
             (DampingLaw::Viscoelastic, false) => forces::<Viscoelastic, false>,
             (DampingLaw::Viscoelastic, true) => forces::<Viscoelastic, true>,
         };
-        kernel(&self.table, particles, neighbors, domain, time, parallel)
+        kernel(&self.table, particles, neighbors, domain, time, gravity, parallel)
     }
 }
 
@@ -231,6 +235,7 @@ fn forces<D: NormalDamping, const TRACK_GAPS: bool>(
     neighbors: &NeighborList,
     domain: &Domain,
     time: f64,
+    gravity: f64,
     parallel: bool,
 ) -> ContactStats {
     let lengths = domain.lengths();
@@ -248,7 +253,8 @@ fn forces<D: NormalDamping, const TRACK_GAPS: bool>(
             let dist2 = n.norm_squared();
             if dist2 >= rsum * rsum {
                 if TRACK_GAPS {
-                    stats.min_gap = stats.min_gap.min(dist2.sqrt() - rsum);
+                    let t = closing_time(dist2.sqrt() - rsum, (vi - velocity[j]).norm(), gravity);
+                    stats.min_closing_time = stats.min_closing_time.min(t);
                 }
                 continue;
             }
@@ -275,7 +281,7 @@ fn forces<D: NormalDamping, const TRACK_GAPS: bool>(
             let gap = -overlap::wall_overlap(wall.distance(&xi), position_low[i][wall.axis] * wall.inward, ri);
             if gap >= 0.0 {
                 if TRACK_GAPS {
-                    stats.min_gap = stats.min_gap.min(gap);
+                    stats.min_closing_time = stats.min_closing_time.min(closing_time(gap, vi.norm(), 0.5 * gravity));
                 }
                 continue;
             }
@@ -312,6 +318,16 @@ fn forces<D: NormalDamping, const TRACK_GAPS: bool>(
     } else {
         range(0, force, first_contact)
     }
+}
+
+/// Shortest time (s) in which a gap (m) can close: the largest T with
+/// speed T + accel T^2 <= gap, the bound on the approach of two bodies that
+/// move apart at `speed` (m/s) and each gain at most g T under gravity and
+/// drag (accel = g for a pair, g / 2 for a wall). Cancellation-free root.
+#[inline(always)]
+pub fn closing_time(gap: f64, speed: f64, accel: f64) -> f64 {
+    let root = (speed * speed + 4.0 * accel * gap).sqrt();
+    if speed + root > 0.0 { 2.0 * gap / (speed + root) } else { f64::INFINITY }
 }
 
 /// Particles per parallel task.

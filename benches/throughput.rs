@@ -1,0 +1,57 @@
+//! Throughput of the LAMMPS peer scene (`cases/settle_big.toml`, after
+//! `shared/peers/lammps/settle_big.in`): particle-steps per second per
+//! 20,000-step segment, on 1 and 2 threads.
+//!
+//!     cargo bench --bench throughput -- [10k|100k] [segments]
+//!
+//! `benches/vs_lammps.sh` runs it beside LAMMPS on the same machine.
+
+use sedem::case::Case;
+use sedem::simulation::{RunOptions, Simulation};
+use std::time::Instant;
+
+const CASE: &str = include_str!("../cases/settle_big.toml");
+/// Lattice spacing of the scene, m.
+const SPACING: f64 = 1.1e-4;
+
+fn scene(nx: usize, ny: usize, nz: usize) -> String {
+    let box_line =
+        format!("max = [{:e}, {:e}, {:e}]", nx as f64 * SPACING, ny as f64 * SPACING, (nz + 2) as f64 * SPACING);
+    CASE.replace("max = [2.2e-3, 2.2e-3, 2.97e-3]", &box_line)
+        .replace("counts = [20, 20, 25]", &format!("counts = [{nx}, {ny}, {nz}]"))
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).filter(|a| a != "--bench").collect();
+    let size = args.first().map_or("10k", String::as_str);
+    let segments: usize = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(4);
+    let (nx, ny, nz) = match size {
+        "100k" => (100, 40, 25),
+        _ => (20, 20, 25),
+    };
+    let case = Case::parse(&scene(nx, ny, nz), "settle_big").expect("the shipped scene is valid");
+    println!(
+        "{:>7} {:>7} {:>4} {:>7} {:>9} {:>13} {:>9}",
+        "N", "threads", "seg", "steps", "wall [s]", "Mpart-step/s", "contacts"
+    );
+    for threads in [1, 2] {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("thread pool");
+        pool.install(|| {
+            let options = RunOptions { time_step: None, parallel: threads > 1 };
+            let mut sim = Simulation::new(&case, options).expect("valid start");
+            let n = sim.particles.len();
+            for seg in 1..=segments {
+                let steps0 = sim.steps;
+                let start = Instant::now();
+                sim.advance_to(seg as f64 * 0.01).expect("stable");
+                let wall = start.elapsed().as_secs_f64();
+                let steps = sim.steps - steps0;
+                println!(
+                    "{n:>7} {threads:>7} {seg:>4} {steps:>7} {wall:>9.2} {:>13.2} {:>9}",
+                    n as f64 * steps as f64 / wall / 1e6,
+                    sim.last_stats.touching
+                );
+            }
+        });
+    }
+}
