@@ -39,12 +39,13 @@ impl NormalDamping for Viscoelastic {
 }
 
 /// Restitution of the dimensionless impact x'' = -x^(3/2) - alpha x^(1/4) x',
-/// x(0) = 0, x'(0) = 1, with the total force clamped at zero (RK4).
-pub fn restitution_for_alpha(alpha: f64) -> f64 {
+/// x(0) = 0, x'(0) = 1 (RK4), with the total force clamped at zero as the
+/// force loop does, or not (`clamped = false`, Tsuji's original form).
+pub fn restitution_for_alpha(alpha: f64, clamped: bool) -> f64 {
     let accel = |x: f64, v: f64| {
         let x = x.max(0.0);
         let f = x * x.sqrt() + alpha * x.sqrt().sqrt() * v;
-        -f.max(0.0)
+        if clamped { -f.max(0.0) } else { -f }
     };
     let h = 2e-5;
     let (mut x, mut v) = (0.0f64, 1.0f64);
@@ -57,7 +58,7 @@ pub fn restitution_for_alpha(alpha: f64) -> f64 {
         v += h / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v);
         // Separated: back at zero overlap, or the clamped force left the
         // particle coasting out with constant speed.
-        if x <= 0.0 || (v < 0.0 && accel(x, v) == 0.0) {
+        if x <= 0.0 || (clamped && v < 0.0 && accel(x, v) == 0.0) {
             return -v;
         }
     }
@@ -70,12 +71,12 @@ pub fn alpha_for_restitution(e: f64) -> f64 {
         return 0.0;
     }
     let (mut lo, mut hi) = (0.0f64, 1.0f64);
-    while restitution_for_alpha(hi) > e {
+    while restitution_for_alpha(hi, true) > e {
         hi *= 2.0;
     }
     for _ in 0..40 {
         let mid = 0.5 * (lo + hi);
-        if restitution_for_alpha(mid) > e { lo = mid } else { hi = mid }
+        if restitution_for_alpha(mid, true) > e { lo = mid } else { hi = mid }
     }
     0.5 * (lo + hi)
 }
@@ -86,6 +87,23 @@ mod tests {
 
     #[test]
     fn undamped_dimensionless_impact_is_elastic() {
-        assert!((restitution_for_alpha(0.0) - 1.0).abs() < 1e-6);
+        assert!((restitution_for_alpha(0.0, true) - 1.0).abs() < 1e-6);
+    }
+
+    /// Independent source: Tsuji et al.'s fit (as in LAMMPS `damping tsuji`)
+    /// alpha_T = 1.2728 - 4.2783 e + 11.087 e^2 - 22.348 e^3 + 27.467 e^4
+    /// \- 18.022 e^5 + 4.8218 e^6, written with the particle mass m = 2 m* of
+    /// equal spheres, i.e. alpha = sqrt(2) alpha_T here, without the clamp.
+    /// Our dimensionless impact must give back e within 1 % (the fit's
+    /// accuracy) over e in [0.3, 0.9].
+    #[test]
+    fn unclamped_impact_reproduces_the_tsuji_fit() {
+        for e in [0.3f64, 0.5, 0.7, 0.9] {
+            let fit = 1.2728 - 4.2783 * e + 11.087 * e.powi(2) - 22.348 * e.powi(3) + 27.467 * e.powi(4)
+                - 18.022 * e.powi(5)
+                + 4.8218 * e.powi(6);
+            let got = restitution_for_alpha(2f64.sqrt() * fit, false);
+            assert!((got / e - 1.0).abs() < 0.01, "e = {e}: got {got}");
+        }
     }
 }
