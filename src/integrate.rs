@@ -134,12 +134,12 @@ impl Integrator {
             p.position
                 .par_chunks_mut(CHUNK)
                 .zip(p.position_low.par_chunks_mut(CHUNK))
-                .zip(p.velocity.par_chunks_mut(CHUNK))
+                .zip(p.velocity.par_chunks_mut(CHUNK).zip(p.speed.par_chunks_mut(CHUNK)))
                 .enumerate()
-                .map(|(c, ((x, low), v))| run(&step, c * CHUNK, x, low, v))
+                .map(|(c, ((x, low), (v, s)))| run(&step, c * CHUNK, x, low, v, s))
                 .reduce(DriftReport::none, DriftReport::merge)
         } else {
-            run(&step, 0, &mut p.position, &mut p.position_low, &mut p.velocity)
+            run(&step, 0, &mut p.position, &mut p.position_low, &mut p.velocity, &mut p.speed)
         };
         report.max_speed = report.max_speed.sqrt();
         report.max_displacement = report.max_displacement.sqrt();
@@ -185,7 +185,14 @@ impl Drift<'_> {
     /// Kick and drift of the slots `first..first + x.len()`. Reports the
     /// largest squared speed, and `non_finite` = Some(first) if any state in
     /// the range stopped being finite (the caller locates the particle).
-    fn range<const DRAG: bool>(&self, first: usize, x: &mut [Vec3], low: &mut [Vec3], v: &mut [Vec3]) -> DriftReport {
+    fn range<const DRAG: bool>(
+        &self,
+        first: usize,
+        x: &mut [Vec3],
+        low: &mut [Vec3],
+        v: &mut [Vec3],
+        speed: &mut [f64],
+    ) -> DriftReport {
         let half = 0.5 * self.dt;
         let (mut dissipated, mut max_speed2, mut max_dx2, mut finite) = (0.0, 0.0f64, 0.0f64, true);
         for k in 0..x.len() {
@@ -211,6 +218,7 @@ impl Drift<'_> {
             max_dx2 = max_dx2.max(dx.norm_squared());
             x[k] = x1;
             v[k] = v1;
+            speed[k] = speed2.sqrt();
         }
         DriftReport {
             dissipated,
@@ -248,16 +256,23 @@ pub struct StepControl {
     pub skin: f64,
     current: f64,
     /// Largest squared impact measure q^2 whose collision time still allows
-    /// the current step (NaN until the first auto step).
+    /// the current step (adaptive policy only).
     measure_limit: f64,
     /// Consecutive steps for which a larger step would have been acceptable.
     growth_streak: u32,
 }
 
 impl StepControl {
-    /// A controller; `initial` is the first step (s).
-    pub fn new(policy: StepPolicy, stiffest: f64, gravity: f64, skin: f64, initial: f64) -> Self {
-        StepControl { policy, stiffest, gravity, skin, current: initial, measure_limit: f64::NAN, growth_streak: 0 }
+    /// A controller. An adaptive one starts at `max_step` and comes down
+    /// to what the first contact statistics allow.
+    pub fn new(policy: StepPolicy, stiffest: f64, gravity: f64, skin: f64) -> Self {
+        let (current, measure_limit) = match policy {
+            StepPolicy::Fixed(dt) => (dt, f64::NAN),
+            StepPolicy::Auto { steps_per_collision, max_step } => {
+                (max_step, (normal::measure_time_factor() / (steps_per_collision * max_step)).powi(10))
+            }
+        };
+        StepControl { policy, stiffest, gravity, skin, current, measure_limit, growth_streak: 0 }
     }
 
     /// The step in force now, s.
@@ -288,10 +303,6 @@ impl StepControl {
             StepPolicy::Fixed(dt) => return dt,
             StepPolicy::Auto { steps_per_collision, max_step } => (steps_per_collision, max_step),
         };
-        if self.measure_limit.is_nan() {
-            self.current = max_step;
-            self.measure_limit = (normal::measure_time_factor() / (steps * max_step)).powi(10);
-        }
         let g = self.gravity;
         let v_close = 2.0 * max_speed + g * self.current;
         // Largest T with a T + b T^2 <= budget.

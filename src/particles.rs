@@ -31,6 +31,8 @@ pub struct Particles {
     pub position_low: Vec<Vec3>,
     /// Velocity, m/s.
     pub velocity: Vec<Vec3>,
+    /// Speed |velocity| after the last drift, m/s (for the adaptive step).
+    pub speed: Vec<f64>,
     /// Contact force, N (body forces are integrated exactly, not stored).
     pub force: Vec<Vec3>,
     /// Stokes relaxation time m / (6 pi mu r), s (infinite without drag).
@@ -62,6 +64,7 @@ impl Particles {
         self.position.push(position);
         self.position_low.push(Vec3::zeros());
         self.velocity.push(velocity);
+        self.speed.push(velocity.norm());
         self.force.push(Vec3::zeros());
         self.relaxation_time.push(f64::INFINITY);
         self.first_contact.push(f64::NAN);
@@ -81,6 +84,7 @@ impl Particles {
         apply(&mut self.position, order);
         apply(&mut self.position_low, order);
         apply(&mut self.velocity, order);
+        apply(&mut self.speed, order);
         apply(&mut self.force, order);
         apply(&mut self.relaxation_time, order);
         apply(&mut self.first_contact, order);

@@ -4,7 +4,7 @@
 //! of the exact drift), integrate (second half), step control, checks.
 
 use crate::case::{Case, CaseError, TimeStepSpec};
-use crate::contact::{ContactModel, ContactStats, closing_time, normal};
+use crate::contact::{ContactModel, ContactStats, Horizon, closing_time, normal};
 use crate::integrate::{BodyForces, DriftReport, Integrator, StepControl, StepPolicy, relaxation_time};
 use crate::neighbors::NeighborList;
 use crate::particles::{Particles, Vec3};
@@ -229,7 +229,7 @@ impl Simulation {
                 }
             };
         let stiffest = stiffest_measure(&particles, &contact);
-        let step_control = StepControl::new(policy, stiffest, gravity_vec.norm(), skin, step);
+        let step_control = StepControl::new(policy, stiffest, gravity_vec.norm(), skin);
         let figures = Figures { step, step_reason, ..figures_base };
         let neighbors = NeighborList::new(&domain, d_max, skin);
         let rest = RestDetector {
@@ -354,8 +354,10 @@ impl Simulation {
 
     fn compute_forces(&mut self) -> ContactStats {
         let auto = matches!(self.step_control.policy, StepPolicy::Auto { .. });
-        let gravity = auto.then_some(self.step_control.gravity);
-        self.contact.compute(&mut self.particles, &self.neighbors, &self.domain, self.time, gravity, self.parallel)
+        // Closing times beyond four steps cannot limit the next step, which
+        // at most doubles and keeps half the closing time as margin.
+        let horizon = auto.then_some(Horizon { gravity: self.step_control.gravity, time: 4.0 * self.current_step() });
+        self.contact.compute(&mut self.particles, &self.neighbors, &self.domain, self.time, horizon, self.parallel)
     }
 
     fn rebuild_neighbors(&mut self) {

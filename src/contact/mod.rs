@@ -91,8 +91,8 @@ pub struct ContactStats {
     pub min_overlap: f64,
     /// Smallest time in which a listed pair, or a sphere and a wall, that do
     /// not touch could close their gap at their relative speed plus what
-    /// gravity can add ([`closing_time`]), s (adaptive step only; infinite
-    /// if none).
+    /// gravity can add ([`closing_time`]), s; only pairs that could close
+    /// within the [`Horizon`] are timed (adaptive step only; infinite if none).
     pub min_closing_time: f64,
     /// Largest overlap relative to the smaller diameter, and its slot.
     pub max_overlap: (f64, usize),
@@ -151,27 +151,27 @@ impl ContactModel {
     }
 
     /// Computes every particle's contact force into `particles.force`.
-    /// `time` (s) stamps first contacts. Given `gravity` (the largest |g_eff|,
-    /// m/s^2) the loop also measures the closing times and impact measure
-    /// that the adaptive step needs; `parallel` runs on the rayon pool.
+    /// `time` (s) stamps first contacts. Given a `horizon` the loop also
+    /// measures the closing times and impact measure that the adaptive step
+    /// needs; `parallel` runs on the rayon pool.
     pub fn compute(
         &self,
         particles: &mut Particles,
         neighbors: &NeighborList,
         domain: &Domain,
         time: f64,
-        gravity: Option<f64>,
+        horizon: Option<Horizon>,
         parallel: bool,
     ) -> ContactStats {
-        let track_gaps = gravity.is_some();
-        let gravity = gravity.unwrap_or(0.0);
+        let track_gaps = horizon.is_some();
+        let horizon = horizon.unwrap_or(Horizon { gravity: 0.0, time: 0.0 });
         let kernel = match (self.damping, track_gaps) {
             (DampingLaw::Undamped, false) => forces::<Undamped, false>,
             (DampingLaw::Undamped, true) => forces::<Undamped, true>,
             (DampingLaw::Viscoelastic, false) => forces::<Viscoelastic, false>,
             (DampingLaw::Viscoelastic, true) => forces::<Viscoelastic, true>,
         };
-        kernel(&self.table, particles, neighbors, domain, time, gravity, parallel)
+        kernel(&self.table, particles, neighbors, domain, time, horizon, parallel)
     }
 }
 
@@ -235,17 +235,18 @@ fn forces<D: NormalDamping, const TRACK_GAPS: bool>(
     neighbors: &NeighborList,
     domain: &Domain,
     time: f64,
-    gravity: f64,
+    horizon: Horizon,
     parallel: bool,
 ) -> ContactStats {
     let lengths = domain.lengths();
-    let Particles { position, position_low, velocity, radius, inv_mass, material, force, first_contact, .. } = p;
-    let (position, position_low, velocity, radius, inv_mass, material) =
-        (&*position, &*position_low, &*velocity, &*radius, &*inv_mass, &*material);
+    let Particles { position, position_low, velocity, speed, radius, inv_mass, material, force, first_contact, .. } = p;
+    let (position, position_low, velocity, speed, radius, inv_mass, material) =
+        (&*position, &*position_low, &*velocity, &*speed, &*radius, &*inv_mass, &*material);
     let kernel = |i: usize, f_out: &mut Vec3, first: &mut f64, stats: &mut ContactStats| {
         let stats = &mut *stats;
         let mut f = Vec3::zeros();
         let (xi, vi, ri, wi, mi) = (position[i], velocity[i], radius[i], inv_mass[i], material[i]);
+        let speed_i = speed[i];
         for &j in neighbors.of(i) {
             let j = j as usize;
             let n = domain.separation(&xi, &position[j], &lengths);
@@ -253,8 +254,13 @@ fn forces<D: NormalDamping, const TRACK_GAPS: bool>(
             let dist2 = n.norm_squared();
             if dist2 >= rsum * rsum {
                 if TRACK_GAPS {
-                    let t = closing_time(dist2.sqrt() - rsum, (vi - velocity[j]).norm(), gravity);
-                    stats.min_closing_time = stats.min_closing_time.min(t);
+                    // Cheap screen: can this pair close within the horizon at all?
+                    let reach =
+                        rsum + (speed_i + speed[j]) * horizon.time + horizon.gravity * horizon.time * horizon.time;
+                    if dist2 < reach * reach {
+                        let t = closing_time(dist2.sqrt() - rsum, (vi - velocity[j]).norm(), horizon.gravity);
+                        stats.min_closing_time = stats.min_closing_time.min(t);
+                    }
                 }
                 continue;
             }
@@ -281,7 +287,8 @@ fn forces<D: NormalDamping, const TRACK_GAPS: bool>(
             let gap = -overlap::wall_overlap(wall.distance(&xi), position_low[i][wall.axis] * wall.inward, ri);
             if gap >= 0.0 {
                 if TRACK_GAPS {
-                    stats.min_closing_time = stats.min_closing_time.min(closing_time(gap, vi.norm(), 0.5 * gravity));
+                    let t = closing_time(gap, speed_i, 0.5 * horizon.gravity);
+                    stats.min_closing_time = stats.min_closing_time.min(t);
                 }
                 continue;
             }
@@ -318,6 +325,15 @@ fn forces<D: NormalDamping, const TRACK_GAPS: bool>(
     } else {
         range(0, force, first_contact)
     }
+}
+
+/// How far ahead the adaptive step looks for contacts about to begin.
+#[derive(Debug, Clone, Copy)]
+pub struct Horizon {
+    /// Largest |g_eff|, m/s^2.
+    pub gravity: f64,
+    /// Closing times beyond this are not needed, s.
+    pub time: f64,
 }
 
 /// Shortest time (s) in which a gap (m) can close: the largest T with
