@@ -264,7 +264,7 @@ fn forces<D: NormalDamping, const TRACK_GAPS: bool>(
                 }
                 continue;
             }
-            let (h, dist) = overlap::pair_overlap(&n, &(position_low[i] - position_low[j]), rsum);
+            let (h, dist) = overlap::pair_overlap(&n, &(position_low[i] - position_low[j]), rsum, dist2);
             if h <= 0.0 {
                 continue;
             }

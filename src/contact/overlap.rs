@@ -7,6 +7,8 @@
 //! is formed in double-double arithmetic (Dekker's exact products, Knuth's
 //! exact sums) from the separation and the centres' low-order parts, and
 //! the radius sum is subtracted from its high part first, which is exact.
+//! Overlaps larger than 1e-5 of the radius sum lose nothing that matters
+//! in plain doubles and skip this.
 
 use crate::particles::Vec3;
 
@@ -34,11 +36,21 @@ fn exact_sum(a: f64, b: f64) -> (f64, f64) {
     (s, (a - (s - bb)) + (b - bb))
 }
 
+/// Overlaps above this fraction of the radius sum keep at least 11 digits
+/// in plain doubles, and take the plain path.
+const PLAIN_ENOUGH: f64 = 1e-5;
+
 /// The overlap `radius_sum - |high + low|` (m), where `high` is the rounded
 /// separation of the centres and `low` the difference of their low-order
 /// parts; and the distance |high + low| rounded to a double (m).
+/// `dist2` is |high|^2, which the caller has at hand.
 #[inline(always)]
-pub fn pair_overlap(high: &Vec3, low: &Vec3, radius_sum: f64) -> (f64, f64) {
+pub fn pair_overlap(high: &Vec3, low: &Vec3, radius_sum: f64, dist2: f64) -> (f64, f64) {
+    let plain = dist2.sqrt();
+    if radius_sum - plain > PLAIN_ENOUGH * radius_sum {
+        let dist = (high + low).norm();
+        return (radius_sum - dist, dist);
+    }
     let (mut s, mut s_err) = (0.0, 0.0);
     for a in 0..3 {
         let (p, e) = exact_square(high[a]);
@@ -76,7 +88,7 @@ mod tests {
             let high = Vec3::new(0.0, 0.0, dz);
             let h_units = (r_sum / unit) as i128 - (dz / unit) as i128 - (low.z / unit).round() as i128;
             let exact = h_units as f64 * unit;
-            let (h, _) = pair_overlap(&high, &low, r_sum);
+            let (h, _) = pair_overlap(&high, &low, r_sum, high.norm_squared());
             assert!((h / exact - 1.0).abs() < 1e-12, "precise {h:e} vs {exact:e}");
         }
     }
