@@ -262,7 +262,7 @@ impl Simulation {
             rest,
         };
         sim.rebuild_neighbors();
-        sim.last_stats = sim.compute_forces();
+        sim.last_stats = sim.compute_forces(0.0);
         sim.last_max_speed = sim.particles.velocity.iter().fold(0.0f64, |m, v| m.max(v.norm()));
         Ok(sim)
     }
@@ -285,7 +285,7 @@ impl Simulation {
         }
         let t_neighbors = clock.lap();
 
-        let mut stats = self.compute_forces();
+        let mut stats = self.compute_forces(dt);
         // Pairs and walls not in the list are at least this far apart.
         let unlisted_gap = self.neighbors.skin() - 2.0 * displacement;
         let unlisted = closing_time(unlisted_gap, 2.0 * drift.max_speed, self.step_control.gravity);
@@ -352,12 +352,22 @@ impl Simulation {
         self.parallel
     }
 
-    fn compute_forces(&mut self) -> ContactStats {
+    /// Contact forces after a step of `dt` (s).
+    fn compute_forces(&mut self, dt: f64) -> ContactStats {
         let auto = matches!(self.step_control.policy, StepPolicy::Auto { .. });
         // Closing times beyond four steps cannot limit the next step, which
         // at most doubles and keeps half the closing time as margin.
         let horizon = auto.then_some(Horizon { gravity: self.step_control.gravity, time: 4.0 * self.current_step() });
-        self.contact.compute(&mut self.particles, &self.neighbors, &self.domain, self.time, horizon, self.parallel)
+        self.contact.compute(
+            &mut self.particles,
+            &self.neighbors,
+            &self.domain,
+            self.time,
+            0.5 * dt,
+            &self.body.gravity,
+            horizon,
+            self.parallel,
+        )
     }
 
     fn rebuild_neighbors(&mut self) {

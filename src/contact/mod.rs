@@ -126,6 +126,8 @@ pub struct ContactModel {
     /// Coefficients by material pair.
     pub table: PairTable,
     damping: DampingLaw,
+    /// The new forces are written here, then swapped with the particles'.
+    next_force: Vec<Vec3>,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -139,7 +141,7 @@ impl ContactModel {
     pub fn new(case: &Case) -> ContactModel {
         let table = PairTable::new(case);
         let damping = if table.damped() { DampingLaw::Viscoelastic } else { DampingLaw::Undamped };
-        ContactModel { table, damping }
+        ContactModel { table, damping, next_force: Vec::new() }
     }
 
     /// Human-readable list of the laws in use.
@@ -154,12 +156,24 @@ impl ContactModel {
     /// `time` (s) stamps first contacts. Given a `horizon` the loop also
     /// measures the closing times and impact measure that the adaptive step
     /// needs; `parallel` runs on the rayon pool.
+    ///
+    /// Velocity-dependent laws see each velocity as it will be after the
+    /// coming half kick of `half_step` (s), predicted with the previous
+    /// force, less the scheme's rest velocity -g_eff dt^2 / (12 tau) (the
+    /// synchronised velocity at its exact fixed point; `gravity` is g_eff per
+    /// material). The drift carries gravity, so right after it a resting
+    /// particle seems to move at ~g dt against its support; a damping law fed
+    /// that velocity would carry part of the weight, and the elastic contacts
+    /// (the floor) would carry less than the weight by ~(damping rate) dt / 2.
+    #[allow(clippy::too_many_arguments)]
     pub fn compute(
-        &self,
+        &mut self,
         particles: &mut Particles,
         neighbors: &NeighborList,
         domain: &Domain,
         time: f64,
+        half_step: f64,
+        gravity: &[Vec3],
         horizon: Option<Horizon>,
         parallel: bool,
     ) -> ContactStats {
@@ -171,7 +185,13 @@ impl ContactModel {
             (DampingLaw::Viscoelastic, false) => forces::<Viscoelastic, false>,
             (DampingLaw::Viscoelastic, true) => forces::<Viscoelastic, true>,
         };
-        kernel(&self.table, particles, neighbors, domain, time, horizon, parallel)
+        let mut next = std::mem::take(&mut self.next_force);
+        next.resize(particles.len(), Vec3::zeros());
+        let step = Step { time, half_step, gravity, horizon };
+        let stats = kernel(&self.table, particles, &mut next, neighbors, domain, step, parallel);
+        std::mem::swap(&mut particles.force, &mut next);
+        self.next_force = next;
+        stats
     }
 }
 
@@ -229,23 +249,61 @@ fn contact_force<D: NormalDamping, const ADAPTIVE: bool>(
     c.unit * magnitude
 }
 
+/// Per-step inputs of the force loop.
+#[derive(Debug, Clone, Copy)]
+struct Step<'a> {
+    /// Time stamped on first contacts, s.
+    time: f64,
+    /// Half the step, s, for the velocity prediction of damping laws.
+    half_step: f64,
+    /// Effective gravity per material, m/s^2, for the rest velocity.
+    gravity: &'a [Vec3],
+    /// Look-ahead of the adaptive step.
+    horizon: Horizon,
+}
+
 fn forces<D: NormalDamping, const TRACK_GAPS: bool>(
     table: &PairTable,
     p: &mut Particles,
+    out: &mut [Vec3],
     neighbors: &NeighborList,
     domain: &Domain,
-    time: f64,
-    horizon: Horizon,
+    step: Step<'_>,
     parallel: bool,
 ) -> ContactStats {
     let lengths = domain.lengths();
-    let Particles { position, position_low, velocity, speed, radius, inv_mass, material, force, first_contact, .. } = p;
-    let (position, position_low, velocity, speed, radius, inv_mass, material) =
-        (&*position, &*position_low, &*velocity, &*speed, &*radius, &*inv_mass, &*material);
+    let Step { time, half_step, gravity, horizon } = step;
+    let Particles {
+        position,
+        position_low,
+        velocity,
+        speed,
+        radius,
+        inv_mass,
+        material,
+        relaxation_time,
+        force,
+        first_contact,
+        ..
+    } = p;
+    let (position, position_low, velocity, speed, radius, inv_mass, material, relaxation_time, force) =
+        (&*position, &*position_low, &*velocity, &*speed, &*radius, &*inv_mass, &*material, &*relaxation_time, &*force);
+    // dt^2 / 12 = half^2 / 3; the rest velocity is -g dt^2 / (12 tau).
+    let rest_factor = half_step * half_step / 3.0;
+    let predicted = |k: usize| {
+        if D::ACTIVE {
+            velocity[k]
+                + force[k] * (inv_mass[k] * half_step)
+                + gravity[material[k] as usize] * (rest_factor / relaxation_time[k])
+        } else {
+            velocity[k]
+        }
+    };
     let kernel = |i: usize, f_out: &mut Vec3, first: &mut f64, stats: &mut ContactStats| {
         let stats = &mut *stats;
         let mut f = Vec3::zeros();
-        let (xi, vi, ri, wi, mi) = (position[i], velocity[i], radius[i], inv_mass[i], material[i]);
+        let (xi, ri, wi, mi) = (position[i], radius[i], inv_mass[i], material[i]);
+        let vi = predicted(i);
         let speed_i = speed[i];
         for &j in neighbors.of(i) {
             let j = j as usize;
@@ -271,7 +329,7 @@ fn forces<D: NormalDamping, const TRACK_GAPS: bool>(
             let touch = Touch {
                 overlap: h,
                 unit: n / dist,
-                relative_velocity: vi - velocity[j],
+                relative_velocity: vi - predicted(j),
                 reduced_radius: ri * radius[j] / rsum,
                 inv_reduced_mass: wi + inv_mass[j],
                 modulus: table.modulus(mi, material[j]),
@@ -316,14 +374,13 @@ fn forces<D: NormalDamping, const TRACK_GAPS: bool>(
         stats
     };
     if parallel {
-        force
-            .par_chunks_mut(CHUNK)
+        out.par_chunks_mut(CHUNK)
             .zip(first_contact.par_chunks_mut(CHUNK))
             .enumerate()
             .map(|(c, (f, t))| range(c * CHUNK, f, t))
             .reduce(ContactStats::none, ContactStats::merge)
     } else {
-        range(0, force, first_contact)
+        range(0, out, first_contact)
     }
 }
 
