@@ -265,14 +265,14 @@ pub struct RunSpec {
     pub neighbor_skin: f64,
     /// The settled system counts as at rest, and stepping stops, once every
     /// particle's Stokes stopping distance v tau stays below this fraction of
-    /// the smallest overlap for two relaxation times (default 1e-4; 0 never
-    /// stops). Needs drag.
+    /// the mean contact overlap for two relaxation times (default 1e-5; 0
+    /// never stops). Needs drag.
     #[serde(default = "default_rest_tolerance")]
     pub rest_tolerance: f64,
 }
 
 fn default_rest_tolerance() -> f64 {
-    1e-4
+    1e-5
 }
 
 fn default_time_step() -> TimeStepSpec {
@@ -518,7 +518,7 @@ fn validate(c: &CaseFile) -> Result<(), CaseError> {
         return Err(CaseError::new(
             "run.rest_tolerance",
             format!("rest tolerance must be >= 0, got {}", r.rest_tolerance),
-            "give a small fraction such as 1e-4, or 0 to step to the end",
+            "give a small fraction such as 1e-5, or 0 to step to the end",
         ));
     }
     Ok(())

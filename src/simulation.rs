@@ -123,9 +123,10 @@ pub struct Simulation {
 /// which nothing can change (the decoupled model has no driving), so the
 /// remaining time is skipped. At rest means: for `2 tau_max` on end, every
 /// particle's Stokes stopping distance v tau_min stays below
-/// `rest_tolerance` times the smallest contact overlap. The amplitude of a
+/// `rest_tolerance` times the mean contact overlap (the smallest would be
+/// set by grazing contacts that no tolerance resolves). The amplitude of a
 /// contact oscillation is v / omega, smaller still by tau omega (~3600 for
-/// the paper's column, whose overlaps then sit within 3e-8 of equilibrium).
+/// the paper's column, whose overlaps then sit within ~1e-8 of equilibrium).
 #[derive(Debug, Clone)]
 struct RestDetector {
     /// rest_tolerance / tau_min, 1/s (0: never at rest, e.g. without drag).
@@ -139,7 +140,8 @@ struct RestDetector {
 impl RestDetector {
     /// `max_speed` is the largest displacement in the last step over the step, m/s.
     fn observe(&mut self, time: f64, max_speed: f64, stats: &ContactStats) {
-        let limit = if stats.touching > 0 { self.speed_per_overlap * stats.min_overlap } else { 0.0 };
+        let mean_overlap = stats.overlap_sum / stats.touching.max(1) as f64;
+        let limit = if stats.touching > 0 { self.speed_per_overlap * mean_overlap } else { 0.0 };
         if max_speed < limit {
             let start = *self.slow_since.get_or_insert(time);
             if time - start >= self.window {

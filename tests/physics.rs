@@ -3,6 +3,7 @@
 
 use sedem::case::Case;
 use sedem::contact::normal;
+use sedem::diagnostics;
 use sedem::simulation::{RunOptions, Simulation};
 use sedem::verify::column::{self, ColumnPhysics};
 
@@ -153,4 +154,56 @@ fn damped_impact_meets_the_requested_restitution_at_any_speed() {
         let e = sim.particles.velocity[0].z / speed;
         assert!((e / 0.6 - 1.0).abs() < 0.01, "speed {speed}: restitution {e}");
     }
+}
+
+/// 1,000 polydisperse spheres (uniform 80-120 um) settle from a loose random
+/// fill onto the floor of a box periodic in x and y, in water. At rest the
+/// floor carries the total weight within 1e-6, no particle is lost and no
+/// overlap exceeds 1 % of the smaller diameter. The modulus is softened to
+/// 1e5 Pa (a longer step, as in LAMMPS benchmarks; overlaps stay ~0.1 % d)
+/// and restitution 0.1 lets the frictionless bed, which settles in small
+/// avalanches, come to rest (`rest_tolerance`) within the test's 3 s.
+#[test]
+fn settled_polydisperse_bed_carries_its_weight() {
+    let text = r#"
+[domain]
+min = [0.0, 0.0, 0.0]
+max = [2.5e-3, 2.5e-3, 1.0e-3]
+[domain.boundaries]
+x_min = "periodic"
+x_max = "periodic"
+y_min = "periodic"
+y_max = "periodic"
+[fluid]
+viscosity = 1.0e-3
+[[material]]
+name = "glass"
+density = 2500.0
+modulus = 1.0e5
+restitution = 0.1
+[[particles]]
+layout = "random_fill"
+material = "glass"
+size = { distribution = "uniform", min = 8.0e-5, max = 1.2e-4 }
+region_min = [0.0, 0.0, 0.0]
+region_max = [2.5e-3, 2.5e-3, 0.5e-3]
+count = 1000
+seed = 3
+[run]
+end_time = 3.0
+output_interval = 0.01
+"#;
+    let mut sim = simulation(text);
+    sim.advance_to(3.0).unwrap();
+    let rest = sim.at_rest_since().expect("the bed comes to rest");
+    let snap = diagnostics::measure(&sim);
+    let floor = snap.wall_force("z_min");
+    let error = (floor / snap.weight - 1.0).abs();
+    println!(
+        "at rest from {rest} s, kinetic {:e} J, floor {floor:e} N, weight {:e} N, rel {error:e}, max overlap {:e}",
+        snap.kinetic, snap.weight, snap.max_overlap
+    );
+    assert_eq!(sim.particles.len(), 1000, "particles lost");
+    assert!(error < 1e-6, "floor reaction off weight by {error:.3e}");
+    assert!(snap.max_overlap < 0.01, "max overlap {:.3e} of d", snap.max_overlap);
 }

@@ -87,8 +87,8 @@ pub struct ContactStats {
     /// elastic energy): the shortest collision time now in progress is
     /// `normal::collision_time_from_measure(q)`.
     pub impact_measure: f64,
-    /// Smallest overlap of a touching contact, m (infinite if none).
-    pub min_overlap: f64,
+    /// Sum of the overlaps of the touching entries, m.
+    pub overlap_sum: f64,
     /// Smallest time in which a listed pair, or a sphere and a wall, that do
     /// not touch could close their gap at their relative speed plus what
     /// gravity can add ([`closing_time`]), s; only pairs that could close
@@ -104,7 +104,7 @@ impl ContactStats {
         ContactStats {
             touching: 0,
             impact_measure: 0.0,
-            min_overlap: f64::INFINITY,
+            overlap_sum: 0.0,
             min_closing_time: f64::INFINITY,
             max_overlap: (0.0, usize::MAX),
         }
@@ -113,7 +113,7 @@ impl ContactStats {
         ContactStats {
             touching: self.touching + o.touching,
             impact_measure: self.impact_measure.max(o.impact_measure),
-            min_overlap: self.min_overlap.min(o.min_overlap),
+            overlap_sum: self.overlap_sum + o.overlap_sum,
             min_closing_time: self.min_closing_time.min(o.min_closing_time),
             max_overlap: if o.max_overlap.0 > self.max_overlap.0 { o.max_overlap } else { self.max_overlap },
         }
@@ -237,7 +237,7 @@ fn contact_force<D: NormalDamping, const ADAPTIVE: bool>(
     let v_eff2 = approach * approach + 0.8 * k_over_m * c.overlap * c.overlap * sqrt_h;
     let k_over_m2 = k_over_m * k_over_m;
     stats.touching += 1;
-    stats.min_overlap = stats.min_overlap.min(c.overlap);
+    stats.overlap_sum += c.overlap;
     stats.impact_measure = stats.impact_measure.max(k_over_m2 * k_over_m2 * v_eff2);
     if c.overlap > stats.max_overlap.0 * c.smaller_diameter {
         stats.max_overlap = (c.overlap / c.smaller_diameter, i);
