@@ -206,6 +206,9 @@ impl CaseFile {
     pub fn fluid_face(&self, axis: usize, side: usize) -> FluidFaceSpec {
         let (lo, hi) = self.fluid.boundaries.axis(axis);
         let given = if side == 0 { lo } else { hi };
+        if (axis, side) == (2, 0) && self.filter.is_some() {
+            return FluidFaceSpec::Outflow;
+        }
         let (plo, phi) = self.domain.boundaries.axis(axis);
         given.unwrap_or(match if side == 0 { plo } else { phi } {
             Face::Wall => FluidFaceSpec::Wall,
@@ -400,6 +403,35 @@ pub struct OutputSpec {
     /// Write `contacts.csv` (every contact's overlap at every output time).
     #[serde(default)]
     pub contacts: bool,
+    /// Write `fields.nc` (NetCDF-4, CF): porosity on the grid of
+    /// `fluid.cell_size` (also decoupled), the fine porosity profile, in
+    /// coupled runs the fluid velocity and pressure, and the layer
+    /// diagnostics, one time slice per output time.
+    #[serde(default)]
+    pub fields: bool,
+    /// Slab thickness of `porosity_profile`, m (default a tenth of the
+    /// smallest diameter).
+    pub profile_resolution: Option<f64>,
+}
+
+/// `[filter]`: the domain's z_min face is a filter medium: a wall for the
+/// particles that lets the fluid through to a fixed-pressure outlet below.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FilterSpec {
+    /// Medium resistance R_m, 1/m (default 0): its pressure drop is
+    /// mu R_m q at superficial velocity q (Darcy).
+    #[serde(default)]
+    pub resistance: f64,
+    /// Cake-top criterion: the cake reaches up to the highest height at which
+    /// the horizontally averaged solid fraction, averaged over one largest
+    /// diameter, is at least this (default 0.3).
+    #[serde(default = "default_cake_solid_fraction")]
+    pub cake_solid_fraction: f64,
+}
+
+fn default_cake_solid_fraction() -> f64 {
+    0.3
 }
 
 /// The case file as written.
@@ -426,6 +458,8 @@ pub struct CaseFile {
     /// Optional outputs.
     #[serde(default)]
     pub output: OutputSpec,
+    /// A filter medium on the z_min face (filtration cases).
+    pub filter: Option<FilterSpec>,
 }
 
 fn default_gravity() -> [f64; 3] {
@@ -593,6 +627,57 @@ fn validate_coupling(c: &CaseFile) -> Result<(), CaseError> {
     Ok(())
 }
 
+fn validate_filter(c: &CaseFile, filter: &FilterSpec) -> Result<(), CaseError> {
+    if !(filter.resistance.is_finite() && filter.resistance >= 0.0) {
+        return Err(CaseError::new(
+            "filter.resistance",
+            format!("the medium resistance must be >= 0 1/m, got {}", filter.resistance),
+            "give R_m in 1/m (filter cloths: 1e9 to 1e11), or 0 for none",
+        ));
+    }
+    if !(filter.cake_solid_fraction > 0.0 && filter.cake_solid_fraction < 1.0) {
+        return Err(CaseError::new(
+            "filter.cake_solid_fraction",
+            format!("the cake criterion must lie in (0, 1), got {}", filter.cake_solid_fraction),
+            "use a solid fraction between the feed's and the cake's, such as 0.3",
+        ));
+    }
+    if c.domain.boundaries.z_min != Face::Wall {
+        return Err(CaseError::new(
+            "domain.boundaries.z_min",
+            "the filter medium is the z_min face, which must stop the particles",
+            "set domain.boundaries.z_min = \"wall\" (the fluid passes it anyway), or remove [filter]",
+        ));
+    }
+    if let Some(face) = c.fluid.boundaries.z_min
+        && face != FluidFaceSpec::Outflow
+    {
+        return Err(CaseError::new(
+            "fluid.boundaries.z_min",
+            "with a [filter] the fluid leaves through z_min to the outlet",
+            "remove fluid.boundaries.z_min (or set it to \"outflow\")",
+        ));
+    }
+    Ok(())
+}
+
+fn validate_fields(c: &CaseFile) -> Result<(), CaseError> {
+    if let Some(dz) = c.output.profile_resolution {
+        positive("output.profile_resolution", dz, "profile slab thickness (m)")?;
+    }
+    if c.output.fields {
+        let Some(cell) = c.fluid.cell_size else {
+            return Err(CaseError::new(
+                "fluid.cell_size",
+                "output.fields writes the porosity on a grid, which fluid.cell_size sets (also decoupled)",
+                "give fluid.cell_size in m (3 to 5 diameters), or set output.fields = false",
+            ));
+        };
+        positive("fluid.cell_size", cell, "cell size (m)")?;
+    }
+    Ok(())
+}
+
 fn validate(c: &CaseFile) -> Result<(), CaseError> {
     finite3("gravity", &c.gravity)?;
     finite3("domain.min", &c.domain.min)?;
@@ -633,9 +718,13 @@ fn validate(c: &CaseFile) -> Result<(), CaseError> {
     if let Some(rho) = c.fluid.density {
         positive("fluid.density", rho, "fluid density (kg/m^3)")?;
     }
+    if let Some(filter) = &c.filter {
+        validate_filter(c, filter)?;
+    }
     if c.fluid.coupling {
         validate_coupling(c)?;
     }
+    validate_fields(c)?;
     if c.material.is_empty() {
         return Err(CaseError::new("material", "no material is defined", "add a [[material]] table"));
     }

@@ -64,9 +64,9 @@ impl FlightCoefficients {
     }
 }
 
-/// What the drift learned: energy dissipated by drag, largest speed, and
-/// the first particle whose state stopped being finite. (Inside the parallel
-/// reduction `max_speed` and `max_displacement` hold squares.)
+/// What the drift learned: energy dissipated by drag, largest speed and
+/// displacements, and the first particle whose state stopped being finite.
+/// (Inside the parallel reduction the three maxima hold squares.)
 #[derive(Debug, Clone, Copy)]
 pub struct DriftReport {
     /// Work done against Stokes drag during the drift, J.
@@ -77,19 +77,24 @@ pub struct DriftReport {
     /// zero, while the synchronised velocity keeps an O(dt^2/tau) offset
     /// g dt^2 / (12 tau) of the splitting, so rest is judged by this.
     pub max_displacement: f64,
+    /// Largest distance of a particle from its position at the last
+    /// neighbour-list build, m (infinite when the list's reference does not
+    /// match the particle set). Measured here to spare the list a pass.
+    pub max_moved: f64,
     /// Slot of a particle with a non-finite position or velocity.
     pub non_finite: Option<usize>,
 }
 
 impl DriftReport {
     fn none() -> Self {
-        DriftReport { dissipated: 0.0, max_speed: 0.0, max_displacement: 0.0, non_finite: None }
+        DriftReport { dissipated: 0.0, max_speed: 0.0, max_displacement: 0.0, max_moved: 0.0, non_finite: None }
     }
     fn merge(self, o: Self) -> Self {
         DriftReport {
             dissipated: self.dissipated + o.dissipated,
             max_speed: self.max_speed.max(o.max_speed),
             max_displacement: self.max_displacement.max(o.max_displacement),
+            max_moved: self.max_moved.max(o.max_moved),
             non_finite: self.non_finite.or(o.non_finite),
         }
     }
@@ -122,10 +127,21 @@ impl Integrator {
     }
 
     /// First half of the step: half kick with the contact force, then the
-    /// exact drift under body forces for `dt` (s).
-    pub fn kick_drift(&mut self, p: &mut Particles, body: &BodyForces, dt: f64, parallel: bool) -> DriftReport {
+    /// exact drift under body forces for `dt` (s). `reference` holds the
+    /// centres at the last neighbour-list build; `track_speed` stores each
+    /// particle's speed for the adaptive step (a fixed step does not use it).
+    pub fn kick_drift(
+        &mut self,
+        p: &mut Particles,
+        body: &BodyForces,
+        dt: f64,
+        reference: &[Vec3],
+        track_speed: bool,
+        parallel: bool,
+    ) -> DriftReport {
         self.prepare(p, body, dt);
         let coupled = p.coupled();
+        let listed = reference.len() == p.len();
         let Particles {
             position, position_low, velocity, speed, drag_impulse, force, inv_mass, mass, material, ..
         } = p;
@@ -137,13 +153,17 @@ impl Integrator {
             inv_mass,
             mass,
             material,
+            reference: if listed { reference } else { &[] },
             fluid_velocity: &p.fluid_velocity,
             fluid_acceleration: &p.fluid_acceleration,
         };
-        let run = match (body.drag, coupled) {
-            (true, true) => Drift::range::<true, true>,
-            (true, false) => Drift::range::<true, false>,
-            (false, _) => Drift::range::<false, false>,
+        let run = match (body.drag, coupled, track_speed) {
+            (true, true, true) => Drift::range::<true, true, true>,
+            (true, true, false) => Drift::range::<true, true, false>,
+            (true, false, true) => Drift::range::<true, false, true>,
+            (true, false, false) => Drift::range::<true, false, false>,
+            (false, _, true) => Drift::range::<false, false, true>,
+            (false, _, false) => Drift::range::<false, false, false>,
         };
         let mut report = if parallel {
             let chunks = position
@@ -167,6 +187,7 @@ impl Integrator {
         };
         report.max_speed = report.max_speed.sqrt();
         report.max_displacement = report.max_displacement.sqrt();
+        report.max_moved = if listed { report.max_moved.sqrt() } else { f64::INFINITY };
         if report.non_finite.is_some() {
             report.non_finite =
                 p.position.iter().zip(&p.velocity).position(|(x, v)| !x.iter().chain(v.iter()).all(|c| c.is_finite()));
@@ -203,6 +224,8 @@ struct Drift<'a> {
     inv_mass: &'a [f64],
     mass: &'a [f64],
     material: &'a [u16],
+    /// Centres at the last neighbour-list build (empty: not measured), m.
+    reference: &'a [Vec3],
     /// Coupled runs: fluid velocity at each particle, m/s.
     fluid_velocity: &'a [Vec3],
     /// Coupled runs: pressure-gradient acceleration, m/s^2.
@@ -211,13 +234,14 @@ struct Drift<'a> {
 
 impl Drift<'_> {
     /// Kick and drift of the slots `first..first + x.len()`. Reports the
-    /// largest squared speed, and `non_finite` = Some(first) if any state in
-    /// the range stopped being finite (the caller locates the particle).
-    /// With `FLUID` the drag acts relative to the particle's fluid velocity
-    /// u, the pressure-gradient acceleration adds to gravity, and the drag
-    /// impulse (m / tau)(u dt - dx) is added to `impulse`.
+    /// largest squared speed and displacements, and `non_finite` =
+    /// Some(first) if any state in the range stopped being finite (the caller
+    /// locates the particle). With `FLUID` the drag acts relative to the
+    /// particle's fluid velocity u, the pressure-gradient acceleration adds
+    /// to gravity, and the drag impulse (m / tau)(u dt - dx) is added to
+    /// `impulse`. With `SPEED` each particle's speed is stored.
     #[allow(clippy::too_many_arguments)]
-    fn range<const DRAG: bool, const FLUID: bool>(
+    fn range<const DRAG: bool, const FLUID: bool, const SPEED: bool>(
         &self,
         first: usize,
         x: &mut [Vec3],
@@ -226,28 +250,45 @@ impl Drift<'_> {
         speed: &mut [f64],
         impulse: &mut [Vec3],
     ) -> DriftReport {
+        let n = x.len();
+        let span = first..first + n;
+        // Equal-length slices let the compiler drop the bounds checks.
+        let (low, v, speed) = (&mut low[..n], &mut v[..n], &mut speed[..n]);
+        let (force, inv_mass, mass, material) = (
+            &self.force[span.clone()],
+            &self.inv_mass[span.clone()],
+            &self.mass[span.clone()],
+            &self.material[span.clone()],
+        );
+        let flight = if DRAG { &self.flight[span.clone()] } else { &[] };
+        let (fluid_velocity, fluid_acceleration, impulse) = if FLUID {
+            (&self.fluid_velocity[span.clone()], &self.fluid_acceleration[span.clone()], &mut impulse[..n])
+        } else {
+            (&[][..], &[][..], &mut impulse[..0])
+        };
+        let reference = if self.reference.is_empty() { &[][..] } else { &self.reference[span] };
         let half = 0.5 * self.dt;
-        let (mut dissipated, mut max_speed2, mut max_dx2, mut finite) = (0.0, 0.0f64, 0.0f64, true);
-        for k in 0..x.len() {
-            let i = first + k;
-            let mut g = self.gravity[self.material[i] as usize];
-            let v0 = v[k] + self.force[i] * (self.inv_mass[i] * half);
+        let (mut dissipated, mut max_speed2, mut max_dx2, mut max_moved2, mut finite) =
+            (0.0, 0.0f64, 0.0f64, 0.0f64, true);
+        for k in 0..n {
+            let mut g = self.gravity[material[k] as usize];
+            let v0 = v[k] + force[k] * (inv_mass[k] * half);
             let (dx, v1) = if FLUID {
-                let c = self.flight[i];
-                let u = self.fluid_velocity[i];
-                if self.inv_mass[i] == 0.0 {
+                let c = flight[k];
+                let u = fluid_velocity[k];
+                if inv_mass[k] == 0.0 {
                     // A fixed particle stays put and only resists the flow.
-                    impulse[k] += u * (self.dt * self.mass[i] * (1.0 - c.decay) / c.reach);
+                    impulse[k] += u * (self.dt * mass[k] * (1.0 - c.decay) / c.reach);
                     speed[k] = 0.0;
                     continue;
                 }
-                g += self.fluid_acceleration[i];
+                g += fluid_acceleration[k];
                 let w0 = v0 - u;
                 let relative = w0 * c.reach + g * c.settle;
-                impulse[k] -= relative * (self.mass[i] * (1.0 - c.decay) / c.reach);
+                impulse[k] -= relative * (mass[k] * (1.0 - c.decay) / c.reach);
                 (u * self.dt + relative, u + w0 * c.decay + g * c.reach)
             } else if DRAG {
-                let c = self.flight[i];
+                let c = flight[k];
                 (v0 * c.reach + g * c.settle, v0 * c.decay + g * c.reach)
             } else {
                 (v0 * self.dt + g * (half * self.dt), v0 + g * self.dt)
@@ -256,21 +297,31 @@ impl Drift<'_> {
             let increment = dx + low[k];
             let x1 = x[k] + increment;
             low[k] = increment - (x1 - x[k]);
-            if DRAG {
-                dissipated += 0.5 * self.mass[i] * (v0.norm_squared() - v1.norm_squared()) + self.mass[i] * g.dot(&dx);
-            }
             let speed2 = v1.norm_squared();
+            if DRAG {
+                dissipated += mass[k] * (0.5 * (v0.norm_squared() - speed2) + g.dot(&dx));
+            }
             finite &= (x1.x + x1.y + x1.z).is_finite() & speed2.is_finite();
-            max_speed2 = max_speed2.max(speed2);
-            max_dx2 = max_dx2.max(dx.norm_squared());
+            // Plain comparisons, not f64::max: a NaN is caught by `finite`,
+            // and the NaN-aware max costs a blend per particle.
+            max_speed2 = if speed2 > max_speed2 { speed2 } else { max_speed2 };
+            let dx2 = dx.norm_squared();
+            max_dx2 = if dx2 > max_dx2 { dx2 } else { max_dx2 };
+            if let Some(r) = reference.get(k) {
+                let moved2 = (x1 - r).norm_squared();
+                max_moved2 = if moved2 > max_moved2 { moved2 } else { max_moved2 };
+            }
             x[k] = x1;
             v[k] = v1;
-            speed[k] = speed2.sqrt();
+            if SPEED {
+                speed[k] = speed2.sqrt();
+            }
         }
         DriftReport {
             dissipated,
             max_speed: max_speed2,
             max_displacement: max_dx2,
+            max_moved: max_moved2,
             non_finite: (!finite).then_some(first),
         }
     }

@@ -126,23 +126,10 @@ impl NeighborList {
         self.neighbors.len()
     }
 
-    /// Largest displacement of a particle since the build, m (infinite if
-    /// the particle set changed). The list is exact while this is at most
-    /// half the skin.
-    pub fn max_displacement(&self, p: &Particles, parallel: bool) -> f64 {
-        if self.reference.len() != p.len() {
-            return f64::INFINITY;
-        }
-        let max2 = if parallel {
-            p.position
-                .par_chunks(CHUNK)
-                .zip(self.reference.par_chunks(CHUNK))
-                .map(|(x, r)| max_distance2(x, r))
-                .reduce(|| 0.0, f64::max)
-        } else {
-            max_distance2(&p.position, &self.reference)
-        };
-        max2.sqrt()
+    /// Centres at the last build, m (empty before the first). The list is
+    /// exact while no particle has moved more than half the skin from here.
+    pub fn reference(&self) -> &[Vec3] {
+        &self.reference
     }
 
     fn cell_of(&self, domain: &Domain, x: &Vec3) -> usize {
@@ -228,29 +215,6 @@ impl NeighborList {
         self.reference.clone_from(&p.position);
         self.builds += 1;
     }
-}
-
-/// Particles per parallel task of the displacement check.
-const CHUNK: usize = 4096;
-
-/// Largest squared distance between corresponding points of `a` and `b`
-/// (NaN distances are skipped, as `f64::max` skips them). Four
-/// running maxima let consecutive particles overlap in the pipeline instead
-/// of each waiting for the comparison before it.
-fn max_distance2(a: &[Vec3], b: &[Vec3]) -> f64 {
-    let mut max = [0.0f64; 4];
-    let (a4, b4) = (a.chunks_exact(4), b.chunks_exact(4));
-    let tail = a4.remainder().iter().zip(b4.remainder());
-    for (a, b) in a4.zip(b4) {
-        for k in 0..4 {
-            let d2 = (a[k] - b[k]).norm_squared();
-            max[k] = if d2 > max[k] { d2 } else { max[k] };
-        }
-    }
-    for (a, b) in tail {
-        max[0] = max[0].max((a - b).norm_squared());
-    }
-    max.into_iter().fold(0.0, f64::max)
 }
 
 #[cfg(test)]

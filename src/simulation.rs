@@ -302,11 +302,14 @@ impl Simulation {
         let timed = self.steps.is_multiple_of(SAMPLE_EVERY);
         let clock = Clock::start(timed);
 
-        let drift = self.integrator.kick_drift(&mut self.particles, &self.body, dt, self.parallel);
+        let track_speed = matches!(self.step_control.policy, StepPolicy::Auto { .. });
+        let reference = self.neighbors.reference();
+        let drift =
+            self.integrator.kick_drift(&mut self.particles, &self.body, dt, reference, track_speed, self.parallel);
         self.time += dt;
         let t_integrate = clock.lap();
 
-        let mut displacement = self.neighbors.max_displacement(&self.particles, self.parallel);
+        let mut displacement = drift.max_moved;
         if displacement > 0.5 * self.neighbors.skin() {
             self.rebuild_neighbors();
             displacement = 0.0;
@@ -571,6 +574,7 @@ fn coupled_fluid(
         inertia: spec.inertia,
         warm_start: true,
         self_correction: spec.self_correction,
+        medium_resistance: case.file.filter.as_ref().map_or(0.0, |f| f.resistance),
     };
     let mut fluid = Fluid::new(grid, settings, particles, &body.gravity).map_err(|failure| {
         CaseError::new(

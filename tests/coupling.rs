@@ -53,6 +53,7 @@ fn water(inertia: bool, self_correction: bool) -> sedem::fluid::FluidSettings {
         inertia,
         warm_start: true,
         self_correction,
+        medium_resistance: 0.0,
     }
 }
 

@@ -62,6 +62,11 @@ pub struct FluidSettings {
     /// Correct the drag for the particle's own disturbance of the grid
     /// velocity (the self-induced velocity, see [`SelfMobility`]).
     pub self_correction: bool,
+    /// Resistance R_m of a filter medium on every outflow face, 1/m (zero:
+    /// none): the face pressure is mu R_m q above the outlet's for an
+    /// outward superficial velocity q (Darcy), so the medium's pressure drop
+    /// is mu R_m q.
+    pub medium_resistance: f64,
 }
 
 /// Wall-clock time in each part of the fluid step.
@@ -148,6 +153,8 @@ pub struct Fluid {
     pub steps: u64,
     /// Momentum the exchange gave to fixed boundary nodes (walls, inflow), N s.
     pub boundary_impulse: Vec3,
+    /// Fluid volume that has left through outflow faces (the filtrate), m^3.
+    pub outflow_volume: f64,
     /// Stage timings.
     pub counters: FluidCounters,
     /// The last step's report.
@@ -178,6 +185,17 @@ fn deposit(stencil: &Stencil, field: &mut [f64], amount: f64) {
     for &(n, w) in stencil {
         field[n as usize] += w * amount;
     }
+}
+
+/// Porosity of each cell of `grid` from the particles alone (the coupled
+/// fluid's kernel: solid volume is conserved to round-off).
+pub fn cell_porosity(grid: &Grid, p: &Particles) -> Vec<f64> {
+    let mut solid = vec![0.0; grid.cell_count()];
+    for k in 0..p.len() {
+        deposit(&grid.stencil(Lattice::Cells, &p.position[k]), &mut solid, volume(p.radius[k]));
+    }
+    let cell_volume = grid.cell_volume();
+    solid.iter().map(|v| 1.0 - v / cell_volume).collect()
 }
 
 fn volume(r: f64) -> f64 {
@@ -224,6 +242,7 @@ impl Fluid {
             next_exchange: settings.time_step,
             steps: 0,
             boundary_impulse: Vec3::zeros(),
+            outflow_volume: 0.0,
             counters: FluidCounters::default(),
             last: ExchangeReport::default(),
             step_reason: String::new(),
@@ -382,21 +401,15 @@ impl Fluid {
     }
 
     fn deposit_porosity(&mut self, p: &Particles) {
-        let cell_volume = self.grid.cell_volume();
-        self.porosity.iter_mut().for_each(|e| *e = 0.0);
+        self.porosity = cell_porosity(&self.grid, p);
         for f in &mut self.face_porosity {
             f.iter_mut().for_each(|e| *e = 0.0);
         }
         for k in 0..p.len() {
-            let s = stencils(&self.grid, &p.position[k]);
             let v = volume(p.radius[k]);
-            deposit(&s.cells, &mut self.porosity, v);
             for a in 0..3 {
-                deposit(&s.faces[a], &mut self.face_porosity[a], v);
+                deposit(&self.grid.stencil(Lattice::Faces(a), &p.position[k]), &mut self.face_porosity[a], v);
             }
-        }
-        for e in &mut self.porosity {
-            *e = 1.0 - *e / cell_volume;
         }
         for a in 0..3 {
             let lattice = Lattice::Faces(a);
@@ -716,15 +729,75 @@ impl Fluid {
     }
 
     /// Pressure gradient on face node `n` of lattice `b`, Pa/m (zero on
-    /// walls and inflow faces, where the normal velocity is imposed).
+    /// walls and inflow faces, where the normal velocity is imposed). On an
+    /// outflow face it is taken across the half cell to the face pressure.
     fn pressure_gradient(&self, b: usize, n: usize) -> f64 {
+        self.gradient_to_face(b, n, |side| self.medium_pressure(b, n, side))
+    }
+
+    /// As [`Self::pressure_gradient`] with the face pressure `face(side)` on
+    /// outflow faces.
+    fn gradient_to_face(&self, b: usize, n: usize, face: impl Fn(usize) -> f64) -> f64 {
         let h = self.grid.spacing[b];
         match self.face_cells(b, n) {
             (Some(m), Some(q)) => (self.pressure[q] - self.pressure[m]) / h,
-            (None, Some(q)) if self.grid.faces[b][0] == FluidFace::Outflow => self.pressure[q] / (0.5 * h),
-            (Some(m), None) if self.grid.faces[b][1] == FluidFace::Outflow => -self.pressure[m] / (0.5 * h),
+            (None, Some(q)) if self.grid.faces[b][0] == FluidFace::Outflow => (self.pressure[q] - face(0)) / (0.5 * h),
+            (Some(m), None) if self.grid.faces[b][1] == FluidFace::Outflow => (face(1) - self.pressure[m]) / (0.5 * h),
             _ => 0.0,
         }
+    }
+
+    /// Pressure on the inner side of the filter medium at outflow node `n`
+    /// of lattice `b` on `side`, Pa: mu R_m times the outward superficial
+    /// velocity (the outlet beyond is at zero).
+    fn medium_pressure(&self, b: usize, n: usize, side: usize) -> f64 {
+        let outward = if side == 0 { -1.0 } else { 1.0 };
+        let resistance = self.settings.viscosity * self.settings.medium_resistance;
+        resistance * outward * self.face_porosity[b][n] * self.velocity[b][n]
+    }
+
+    /// 1 + kappa (2 / h) mu R_m on an outflow node (1 elsewhere): with the
+    /// medium's pressure depending on the face velocity, the projection
+    /// solves for that velocity implicitly, which divides its update by this.
+    fn medium_factor(&self, b: usize, n: usize) -> f64 {
+        if self.settings.medium_resistance == 0.0 || self.components[b].unknown_of[n] != u32::MAX {
+            return 1.0;
+        }
+        1.0 + self.kappa(b, n) * 2.0 / self.grid.spacing[b] * self.settings.viscosity * self.settings.medium_resistance
+    }
+
+    /// Mean pressure on the medium side of the outflow faces normal to
+    /// `axis` on `side`, Pa (the pressure drop across the medium).
+    pub fn medium_pressure_drop(&self, axis: usize, side: usize) -> f64 {
+        let lattice = Lattice::Faces(axis);
+        let nodes: Vec<usize> =
+            (0..self.velocity[axis].len()).filter(|&n| self.grid.boundary_side(lattice, n) == Some(side)).collect();
+        nodes.iter().map(|&n| self.medium_pressure(axis, n, side)).sum::<f64>() / nodes.len().max(1) as f64
+    }
+
+    /// Horizontal mean of the pressure at height `z` (m) above the grid's
+    /// origin, linear between cell-centre layers, Pa.
+    pub fn mean_pressure_at(&self, z: f64) -> f64 {
+        let [nx, ny, nz] = self.grid.cells;
+        let layer = |k: usize| self.pressure[k * nx * ny..(k + 1) * nx * ny].iter().sum::<f64>() / (nx * ny) as f64;
+        let s = ((z - self.grid.origin.z) / self.grid.spacing.z - 0.5).clamp(0.0, (nz - 1) as f64);
+        let k = (s.floor() as usize).min(nz.saturating_sub(2));
+        if nz == 1 {
+            return layer(0);
+        }
+        let w = s - k as f64;
+        (1.0 - w) * layer(k) + w * layer(k + 1)
+    }
+
+    /// Cell-centred interstitial velocity component `a` (the mean of the
+    /// cell's two faces), m/s.
+    pub fn cell_velocity(&self, a: usize) -> Vec<f64> {
+        (0..self.grid.cell_count())
+            .map(|c| {
+                let (m, q) = self.cell_faces(c, a);
+                0.5 * (self.velocity[a][m] + self.velocity[a][q])
+            })
+            .collect()
     }
 
     /// Divergence of eps u per cell plus the porosity change rate, 1/s.
@@ -762,7 +835,8 @@ impl Fluid {
                         None => {
                             let side = usize::from(face == q);
                             if self.grid.faces[b][side] == FluidFace::Outflow {
-                                values[self.pressure_matrix.diagonal_entry(c)] += 2.0 * kappa;
+                                values[self.pressure_matrix.diagonal_entry(c)] +=
+                                    2.0 * kappa / self.medium_factor(b, face);
                             }
                         }
                     }
@@ -776,7 +850,8 @@ impl Fluid {
             for n in 0..self.velocity[b].len() {
                 if self.projected(b, n) {
                     let eps = self.face_porosity[b][n].max(1e-3);
-                    self.velocity[b][n] += self.kappa(b, n) / eps * self.pressure_gradient(b, n);
+                    let u = self.velocity[b][n] + self.kappa(b, n) / eps * self.pressure_gradient(b, n);
+                    self.velocity[b][n] = u / self.medium_factor(b, n);
                 }
             }
         }
@@ -799,10 +874,13 @@ impl Fluid {
             for n in 0..self.velocity[b].len() {
                 if self.projected(b, n) {
                     let eps = self.face_porosity[b][n].max(1e-3);
-                    self.velocity[b][n] -= self.kappa(b, n) / eps * self.pressure_gradient(b, n);
+                    // The medium's share of the gradient is in the factor.
+                    let gradient = self.gradient_to_face(b, n, |_| 0.0);
+                    self.velocity[b][n] -= self.kappa(b, n) / (eps * self.medium_factor(b, n)) * gradient;
                 }
             }
         }
+        self.outflow_volume += self.settings.time_step * self.outflow_rate();
         let residual = self.continuity_residual();
         let divergence = residual.iter().fold(0.0f64, |m, r| m.max(r.abs()));
         let after = residual.iter().map(|r| r * r).sum::<f64>().sqrt();
@@ -828,6 +906,24 @@ impl Fluid {
                 p.drag_factor[k] = self.drag_factor(p, k, &s);
             }
         }
+    }
+
+    /// Volume flow out through the outflow faces, m^3/s.
+    pub fn outflow_rate(&self) -> f64 {
+        let mut rate = 0.0;
+        for a in 0..3 {
+            let area = self.grid.cell_volume() / self.grid.spacing[a];
+            let lattice = Lattice::Faces(a);
+            for (n, u) in self.velocity[a].iter().enumerate() {
+                if let Some(side) = self.grid.boundary_side(lattice, n)
+                    && self.grid.faces[a][side] == FluidFace::Outflow
+                {
+                    let outward = if side == 0 { -1.0 } else { 1.0 };
+                    rate += outward * self.face_porosity[a][n] * u * area;
+                }
+            }
+        }
+        rate
     }
 
     /// Solver statistics: pressure, then x-, y-, z-momentum.
@@ -889,6 +985,7 @@ impl SelfMobility {
             inertia: false,
             warm_start: true,
             self_correction: false,
+            medium_resistance: 0.0,
         };
         let box_volume = grid.cell_volume() * (N * N * N) as f64;
         let hasimoto = 2.8373 / (6.0 * std::f64::consts::PI * viscosity * box_volume.cbrt());
