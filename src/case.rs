@@ -665,12 +665,13 @@ fn validate_fields(c: &CaseFile) -> Result<(), CaseError> {
     if let Some(dz) = c.output.profile_resolution {
         positive("output.profile_resolution", dz, "profile slab thickness (m)")?;
     }
-    if c.output.fields {
+    if c.output.fields || c.filter.is_some() {
         let Some(cell) = c.fluid.cell_size else {
             return Err(CaseError::new(
                 "fluid.cell_size",
-                "output.fields writes the porosity on a grid, which fluid.cell_size sets (also decoupled)",
-                "give fluid.cell_size in m (3 to 5 diameters), or set output.fields = false",
+                "output.fields and [filter] measure the porosity on a grid, which fluid.cell_size sets \
+                 (also decoupled)",
+                "give fluid.cell_size in m (3 to 5 diameters)",
             ));
         };
         positive("fluid.cell_size", cell, "cell size (m)")?;

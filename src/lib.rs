@@ -11,6 +11,7 @@ pub mod contact;
 pub mod diagnostics;
 pub mod fluid;
 pub mod integrate;
+pub mod layer;
 pub mod neighbors;
 pub mod output;
 pub mod particles;

@@ -1,7 +1,8 @@
 //! The `sedem` command line.
 //!
 //! Exit codes: 0 success, 1 a verification outside tolerance, 2 bad input
-//! (case file, options, output folder), 3 a simulation that blew up.
+//! (case file, options, output folder), 3 a simulation that blew up, 130 a
+//! run interrupted by Ctrl-C (its files closed and complete).
 
 use clap::{Parser, Subcommand};
 use sedem::case::Case;
@@ -10,6 +11,8 @@ use sedem::simulation::{RunOptions, Simulation};
 use sedem::verify::column;
 use std::path::PathBuf;
 use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 #[derive(Parser)]
 #[command(name = "sedem", version, about = "DEM sedimentation and filtration, verified against exact answers")]
@@ -30,8 +33,8 @@ enum Command {
         /// Replace a previous run's outputs in the folder.
         #[arg(long)]
         force: bool,
-        /// Decoupled mode: fluid at rest, pure Stokes drag (the paper's model).
-        /// This version has no coupled mode yet, so every run is decoupled.
+        /// Decoupled mode: fluid at rest, pure Stokes drag (the paper's model),
+        /// whatever `fluid.coupling` says.
         #[arg(long)]
         no_coupling: bool,
         /// Fixed time step in s, overriding the case.
@@ -127,7 +130,17 @@ fn run_command(path: PathBuf, out: Option<PathBuf>, force: bool, flags: RunFlags
         force,
         options: RunOptions { time_step: dt, parallel: threads > 1 && particles >= PARALLEL_THRESHOLD, no_coupling },
         progress: !quiet,
+        interrupt: Arc::new(AtomicBool::new(false)),
     };
+    let flag = settings.interrupt.clone();
+    if let Err(e) = ctrlc::set_handler(move || {
+        eprintln!("\ninterrupted: stopping at the next output time (Ctrl-C again to kill at once)");
+        if flag.swap(true, Ordering::Relaxed) {
+            std::process::exit(130);
+        }
+    }) {
+        eprintln!("warning: no Ctrl-C handler ({e}); an interrupt kills the run between outputs");
+    }
     match pool.install(|| run::run(&case, &settings)) {
         Ok(report) => {
             println!(
@@ -139,7 +152,25 @@ fn run_command(path: PathBuf, out: Option<PathBuf>, force: bool, flags: RunFlags
                 report.last.max_overlap,
                 settings.out_dir.display()
             );
+            if let Some(layer) = report.layer {
+                println!(
+                    "layer at t = {:.4e} s: mean porosity {:.12}; cake height {:.4e} m, porosity {:.4}; \
+                     pressure drop {:.4e} Pa (cake {:.4e}, medium {:.4e}); filtrate {:.4e} m^3",
+                    layer.time,
+                    layer.mean_porosity,
+                    layer.cake_height,
+                    layer.cake_porosity,
+                    layer.pressure_drop,
+                    layer.cake_pressure_drop,
+                    layer.medium_pressure_drop,
+                    layer.filtrate_volume
+                );
+            }
             ExitCode::SUCCESS
+        }
+        Err(e @ RunError::Interrupted(_)) => {
+            eprintln!("{e}; outputs up to then are complete in {}", settings.out_dir.display());
+            ExitCode::from(130)
         }
         Err(e @ (RunError::Case(_) | RunError::Output(_))) => {
             eprintln!("{e}");

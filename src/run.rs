@@ -3,11 +3,14 @@
 
 use crate::case::{Case, CaseError};
 use crate::diagnostics::{self, Snapshot};
-use crate::output::{self, OutputError, SeriesWriter};
+use crate::layer::LayerDiagnostics;
+use crate::output::{self, FieldsWriter, LayerSeries, Outcome, OutputError, SeriesWriter};
 use crate::simulation::{Blowup, RunOptions, Simulation};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 /// How to run a case.
@@ -21,6 +24,9 @@ pub struct RunSettings {
     pub options: RunOptions,
     /// Print progress (a bar on a terminal, plain lines otherwise).
     pub progress: bool,
+    /// Set (by a Ctrl-C handler) to stop the run at the next output time,
+    /// with every file closed and complete.
+    pub interrupt: Arc<AtomicBool>,
 }
 
 /// Why a run stopped early.
@@ -32,6 +38,9 @@ pub enum RunError {
     Output(OutputError),
     /// The simulation blew up (exit code 3); outputs up to then are kept.
     Blowup(Blowup),
+    /// The user interrupted the run (exit code 130) at this time, s;
+    /// outputs up to then are complete.
+    Interrupted(f64),
 }
 
 impl std::fmt::Display for RunError {
@@ -40,6 +49,7 @@ impl std::fmt::Display for RunError {
             RunError::Case(e) => e.fmt(f),
             RunError::Output(e) => e.fmt(f),
             RunError::Blowup(e) => e.fmt(f),
+            RunError::Interrupted(t) => write!(f, "interrupted at t = {t:.6e} s"),
         }
     }
 }
@@ -66,17 +76,57 @@ pub struct RunReport {
     pub steps: u64,
     /// Wall time, s.
     pub wall: Duration,
+    /// The layer at the end (cases that measure one).
+    pub layer: Option<LayerDiagnostics>,
 }
 
-/// Runs a case to its end time.
+/// The layer's outputs: `layer.csv` and, if asked, `fields.nc`.
+struct LayerOutput {
+    series: LayerSeries,
+    fields: Option<FieldsWriter>,
+    last: Option<LayerDiagnostics>,
+}
+
+impl LayerOutput {
+    fn create(dir: &Path, case: &Case, sim: &Simulation, force: bool) -> Result<Option<LayerOutput>, OutputError> {
+        if sim.layer.is_none() {
+            return Ok(None);
+        }
+        let fields = if case.file.output.fields { Some(FieldsWriter::create(dir, case, sim, force)?) } else { None };
+        Ok(Some(LayerOutput { series: LayerSeries::create(dir)?, fields, last: None }))
+    }
+
+    fn record(&mut self, sim: &Simulation) -> Result<(), OutputError> {
+        let Some(state) = sim.measure_layer() else { return Ok(()) };
+        self.series.record(&state.diagnostics)?;
+        if let Some(fields) = &mut self.fields {
+            fields.record(sim, &state)?;
+        }
+        self.last = Some(state.diagnostics);
+        Ok(())
+    }
+
+    fn close(self) -> Result<Option<LayerDiagnostics>, OutputError> {
+        if let Some(fields) = self.fields {
+            fields.close()?;
+        }
+        Ok(self.last)
+    }
+}
+
+/// Runs a case to its end time (or until `settings.interrupt` is set).
 pub fn run(case: &Case, settings: &RunSettings) -> Result<RunReport, RunError> {
     let mut sim = Simulation::new(case, settings.options)?;
     output::prepare_folder(&settings.out_dir, settings.force)?;
     let dir = &settings.out_dir;
     let spec = &case.file.output;
     let mut series = SeriesWriter::create(dir, spec.positions, spec.contacts)?;
+    let mut layer = LayerOutput::create(dir, case, &sim, settings.force)?;
     let mut last = diagnostics::measure(&sim);
     series.record(&sim, &last)?;
+    if let Some(layer) = &mut layer {
+        layer.record(&sim)?;
+    }
     let initial_energy = last.mechanical();
 
     let interval = case.file.run.output_interval;
@@ -84,26 +134,40 @@ pub fn run(case: &Case, settings: &RunSettings) -> Result<RunReport, RunError> {
     let outputs = (end / interval - 1e-9).ceil() as u64;
     let progress = Progress::new(settings.progress, outputs);
     let started = Instant::now();
+    let mut outcome = Outcome::Finished;
     for k in 1..=outputs {
+        if settings.interrupt.load(Ordering::Relaxed) {
+            outcome = Outcome::Interrupted;
+            break;
+        }
         let target = (k as f64 * interval).min(end);
         if let Err(blowup) = sim.advance_to(target) {
+            last = diagnostics::measure(&sim);
+            outcome = Outcome::Failed(blowup.to_string());
             progress.finish();
-            let failed = diagnostics::measure(&sim);
+            let layer = layer.map(LayerOutput::close).transpose()?.flatten();
             output::write_final_state(dir, &sim)?;
-            output::write_summary(dir, &sim, &failed, initial_energy, started.elapsed(), Some(blowup.to_string()))?;
+            output::write_summary(dir, &sim, &last, initial_energy, started.elapsed(), &outcome, layer.as_ref())?;
             return Err(RunError::Blowup(blowup));
         }
         let t0 = Instant::now();
         last = diagnostics::measure(&sim);
         series.record(&sim, &last)?;
+        if let Some(layer) = &mut layer {
+            layer.record(&sim)?;
+        }
         sim.counters.output += t0.elapsed();
         progress.update(k, &sim, started.elapsed());
     }
     progress.finish();
     let wall = started.elapsed();
+    let layer = layer.map(LayerOutput::close).transpose()?.flatten();
     output::write_final_state(dir, &sim)?;
-    output::write_summary(dir, &sim, &last, initial_energy, wall, None)?;
-    Ok(RunReport { last, steps: sim.steps, wall })
+    output::write_summary(dir, &sim, &last, initial_energy, wall, &outcome, layer.as_ref())?;
+    if outcome == Outcome::Interrupted {
+        return Err(RunError::Interrupted(sim.time));
+    }
+    Ok(RunReport { last, steps: sim.steps, wall, layer })
 }
 
 /// A progress bar on a terminal, a plain line per tenth of the run elsewhere.

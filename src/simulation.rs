@@ -8,6 +8,7 @@ use crate::contact::{ContactModel, ContactStats, Horizon, closing_time, normal};
 use crate::fluid::grid::{FluidFace, Grid};
 use crate::fluid::{Fluid, FluidSettings};
 use crate::integrate::{BodyForces, DriftReport, Integrator, StepControl, StepPolicy, relaxation_time};
+use crate::layer::{self, LayerSettings, LayerSpec, LayerState};
 use crate::neighbors::NeighborList;
 use crate::particles::{Particles, Vec3};
 use crate::setup;
@@ -105,6 +106,9 @@ pub struct Simulation {
     pub neighbors: NeighborList,
     /// The coupled fluid (None: decoupled, fluid at rest).
     pub fluid: Option<Fluid>,
+    /// The filtration layer's grid and criteria (cases with fields or a
+    /// filter).
+    pub layer: Option<LayerSpec>,
     integrator: Integrator,
     step_control: StepControl,
     /// Simulated time, s.
@@ -257,6 +261,21 @@ impl Simulation {
         } else {
             None
         };
+        let layer = if case.file.output.fields || case.file.filter.is_some() {
+            let d_min = particles.radius.iter().fold(f64::INFINITY, |m, &r| m.min(2.0 * r));
+            let grid = match &fluid {
+                Some(f) => f.grid.clone(),
+                None => case_grid(case, &domain, d_max)?,
+            };
+            let settings = LayerSettings {
+                resolution: case.file.output.profile_resolution.unwrap_or(0.1 * d_min),
+                window: d_max,
+                cake_solid_fraction: case.file.filter.as_ref().map_or(0.3, |f| f.cake_solid_fraction),
+            };
+            Some(LayerSpec { grid, settings })
+        } else {
+            None
+        };
         // The coupled fluid keeps moving after the particles settle.
         let rests = drag && fluid.is_none();
         let rest = RestDetector {
@@ -274,6 +293,7 @@ impl Simulation {
             body,
             neighbors,
             fluid,
+            layer,
             integrator: Integrator::default(),
             step_control,
             time: 0.0,
@@ -393,6 +413,12 @@ impl Simulation {
         Ok(())
     }
 
+    /// The filtration layer now (None when the case measures none).
+    pub fn measure_layer(&self) -> Option<LayerState> {
+        let spec = self.layer.as_ref()?;
+        Some(layer::measure(&self.particles, &self.domain, &spec.grid, self.fluid.as_ref(), &spec.settings, self.time))
+    }
+
     /// The step in force, s.
     pub fn current_step(&self) -> f64 {
         self.step_control.current()
@@ -495,14 +521,10 @@ fn touching(p: &Particles, neighbors: &NeighborList, domain: &Domain) -> Vec<boo
 
 /// Builds the coupled fluid of a case: the grid over the domain, the
 /// fluid step and its limits, and the fluid at rest around the particles.
-fn coupled_fluid(
-    case: &Case,
-    domain: &Domain,
-    particles: &mut Particles,
-    body: &BodyForces,
-    figures: &Figures,
-    d_max: f64,
-) -> Result<Fluid, CaseError> {
+/// The grid of `fluid.cell_size` over the domain (round(length / cell)
+/// cells per axis), with the fluid's boundary on each face; refused when a
+/// cell is smaller than the largest particle (diameter `d_max`, m).
+pub fn case_grid(case: &Case, domain: &Domain, d_max: f64) -> Result<Grid, CaseError> {
     let spec = &case.file.fluid;
     let wanted = spec.cell_size.unwrap_or(f64::NAN);
     let lengths = domain.lengths();
@@ -527,7 +549,20 @@ fn coupled_fluid(
             FluidFaceSpec::Outflow => FluidFace::Outflow,
         })
     });
-    let grid = Grid { origin: domain.min, cells, spacing, faces };
+    Ok(Grid { origin: domain.min, cells, spacing, faces })
+}
+
+fn coupled_fluid(
+    case: &Case,
+    domain: &Domain,
+    particles: &mut Particles,
+    body: &BodyForces,
+    figures: &Figures,
+    d_max: f64,
+) -> Result<Fluid, CaseError> {
+    let spec = &case.file.fluid;
+    let grid = case_grid(case, domain, d_max)?;
+    let h_min = grid.spacing.min();
     let mut limit = fluid_step_limit(figures, h_min);
     if let (true, Some(inflow)) = (spec.inertia, spec.inflow_velocity) {
         let courant = 0.25 * h_min / inflow;
@@ -544,7 +579,7 @@ fn coupled_fluid(
             2.0 * d_max
         ));
     }
-    let per_cell = particles.len() as f64 / (cells[0] * cells[1] * cells[2]) as f64;
+    let per_cell = particles.len() as f64 / grid.cell_count() as f64;
     if per_cell < 1.0 {
         warnings.push(format!(
             "{per_cell:.2} particles per cell on average: the porosity is a volume average over few particles"
@@ -617,7 +652,14 @@ fn derive_figures(case: &Case, p: &Particles, body: &BodyForces, contact: &Conta
     let relaxation_range = range(&p.relaxation_time);
     let v_initial = p.velocity.iter().fold(0.0f64, |m, v| m.max(v.norm()));
     let g = body.gravity.iter().fold(0.0f64, |m, g| m.max(g.norm()));
-    let impact_speed = if body.drag {
+    let fluid = &case.file.fluid;
+    let carried = if fluid.coupling { fluid.inflow_velocity.unwrap_or(0.0).abs() } else { 0.0 };
+    let impact_speed = if body.drag && carried > 0.0 {
+        (
+            relaxation_range.1 * g + carried + v_initial,
+            "terminal settling speed of the largest particle plus the inflow",
+        )
+    } else if body.drag {
         (relaxation_range.1 * g + v_initial, "terminal settling speed of the largest particle")
     } else {
         let height = domain.lengths().z;

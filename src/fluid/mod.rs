@@ -849,9 +849,16 @@ impl Fluid {
         for b in 0..3 {
             for n in 0..self.velocity[b].len() {
                 if self.projected(b, n) {
+                    let factor = self.medium_factor(b, n);
+                    if factor > 1.0 {
+                        // A medium's face pressure follows the face velocity,
+                        // which the predictor's copy has replaced: that node
+                        // is projected in full, implicitly in its velocity.
+                        self.velocity[b][n] /= factor;
+                        continue;
+                    }
                     let eps = self.face_porosity[b][n].max(1e-3);
-                    let u = self.velocity[b][n] + self.kappa(b, n) / eps * self.pressure_gradient(b, n);
-                    self.velocity[b][n] = u / self.medium_factor(b, n);
+                    self.velocity[b][n] += self.kappa(b, n) / eps * self.pressure_gradient(b, n);
                 }
             }
         }

@@ -2,22 +2,27 @@
 //! - `series.csv`: system figures at every output time;
 //! - `positions.csv`, `contacts.csv`: per particle / per contact (opt-in);
 //! - `final_state.csv`: every particle at the end;
-//! - `summary.json`: wall time, steps, throughput, energies, stage timings.
+//! - `summary.json`: wall time, steps, throughput, energies, stage timings;
+//! - `layer.csv`, `fields.nc`: the filtration layer's diagnostics and its
+//!   porosity fields (NetCDF), in cases that measure a layer.
 //!
-//! Rows are flushed as they are written, so an interrupted run keeps what
-//! it wrote. NetCDF fields join this module in a later version.
+//! Rows and slices are flushed as they are written, so an interrupted run
+//! keeps what it wrote.
 
+mod fields;
 mod series;
 mod summary;
 
-pub use series::{SeriesWriter, write_final_state};
-pub use summary::write_summary;
+pub use fields::{FIELDS_FILE, FieldsWriter};
+pub use series::{LayerSeries, SeriesWriter, write_final_state};
+pub use summary::{Outcome, write_summary};
 
 use std::io;
 use std::path::{Path, PathBuf};
 
 /// Files that mark a folder as holding a previous run.
-const RUN_FILES: [&str; 5] = ["series.csv", "positions.csv", "contacts.csv", "final_state.csv", "summary.json"];
+const RUN_FILES: [&str; 7] =
+    ["series.csv", "positions.csv", "contacts.csv", "final_state.csv", "summary.json", "layer.csv", "fields.nc"];
 
 /// An output folder problem, reported with exit code 2.
 #[derive(Debug)]

@@ -2,6 +2,7 @@
 
 use super::{OutputError, io_error};
 use crate::diagnostics::Snapshot;
+use crate::layer::LayerDiagnostics;
 use crate::simulation::Simulation;
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -109,6 +110,29 @@ impl SeriesWriter {
             csv.flush()?;
         }
         Ok(())
+    }
+}
+
+/// Writes `layer.csv`: the layer diagnostics at every output time.
+pub struct LayerSeries {
+    csv: Csv,
+}
+
+impl LayerSeries {
+    /// Opens `layer.csv` in `dir`.
+    pub fn create(dir: &Path) -> Result<LayerSeries, OutputError> {
+        let header: Vec<String> = LayerDiagnostics::FIELDS
+            .iter()
+            .map(|(name, units, _)| if *units == "1" { name.to_string() } else { format!("{name}_{units}") })
+            .collect();
+        Ok(LayerSeries { csv: Csv::create(dir, "layer.csv", &header.join(",").replace(' ', "_"))? })
+    }
+
+    /// Appends one row and flushes it.
+    pub fn record(&mut self, d: &LayerDiagnostics) -> Result<(), OutputError> {
+        let row: Vec<String> = d.values().iter().map(|v| format!("{v:.12e}")).collect();
+        writeln!(self.csv.out, "{}", row.join(",")).map_err(|e| io_error(&self.csv.path, e))?;
+        self.csv.flush()
     }
 }
 

@@ -4,6 +4,7 @@ use super::{OutputError, io_error};
 use crate::diagnostics::Snapshot;
 use crate::fluid::Fluid;
 use crate::fluid::linsolve::SolveStats;
+use crate::layer::LayerDiagnostics;
 use crate::simulation::Simulation;
 use serde_json::json;
 use std::path::Path;
@@ -44,22 +45,48 @@ fn fluid_summary(fluid: &Fluid) -> serde_json::Value {
     })
 }
 
-/// Writes `summary.json` for a finished (or failed) run.
+/// How a run ended.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Outcome {
+    /// It reached its end time.
+    Finished,
+    /// It stopped on a failure (the message).
+    Failed(String),
+    /// The user interrupted it (Ctrl-C).
+    Interrupted,
+}
+
+/// Writes `summary.json` for a finished, failed or interrupted run, with
+/// the last layer diagnostics when the case measures a layer.
 pub fn write_summary(
     dir: &Path,
     sim: &Simulation,
     last: &Snapshot,
     initial_energy: f64,
     wall: Duration,
-    failure: Option<String>,
+    outcome: &Outcome,
+    layer: Option<&LayerDiagnostics>,
 ) -> Result<(), OutputError> {
+    let (status, failure) = match outcome {
+        Outcome::Finished => ("finished", None),
+        Outcome::Failed(why) => ("failed", Some(why.as_str())),
+        Outcome::Interrupted => ("interrupted", None),
+    };
+    let layer = layer.map(|d| {
+        let map: serde_json::Map<String, serde_json::Value> = LayerDiagnostics::FIELDS
+            .iter()
+            .zip(d.values())
+            .map(|((name, _, _), v)| (name.to_string(), json!(v.is_finite().then_some(v))))
+            .collect();
+        serde_json::Value::Object(map)
+    });
     let c = &sim.counters;
     let secs = wall.as_secs_f64();
     let stage = |d: Duration| c.scaled(d, sim.steps).as_secs_f64();
     let value = json!({
         "case": sim.name,
         "sedem_version": env!("CARGO_PKG_VERSION"),
-        "status": if failure.is_some() { "failed" } else { "finished" },
+        "status": status,
         "failure": failure,
         "simulated_time_s": sim.time,
         "wall_time_s": secs,
@@ -94,6 +121,7 @@ pub fn write_summary(
             "fluid_coupling": c.fluid_coupling.as_secs_f64(),
         },
         "fluid": sim.fluid.as_ref().map(fluid_summary),
+        "layer": layer,
     });
     let path = dir.join("summary.json");
     let text =

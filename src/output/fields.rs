@@ -1,0 +1,203 @@
+//! `fields.nc`: the layer's porosity (and, coupled, the fluid) in NetCDF-4
+//! under the CF-1.8 conventions, so that `xarray.open_dataset` reads it as
+//! is: dims `time` (unlimited), `z`, `y`, `x` and `z_profile`, each with
+//! its coordinate variable; `porosity(time, z, y, x)` on the grid,
+//! `porosity_profile(time, z_profile)` in fine slabs, in coupled runs
+//! `u_x`, `u_y`, `u_z` and `pressure` at cell centres, and the layer
+//! diagnostics over `time`. Fields are deflated and chunked one time slice
+//! per chunk; each slice is synced to disk as it is written, so the file is
+//! readable during the run and holds every full slice after a failure.
+
+use super::OutputError;
+use crate::case::Case;
+use crate::fluid::grid::Grid;
+use crate::layer::{LayerDiagnostics, LayerState};
+use crate::simulation::Simulation;
+use std::path::{Path, PathBuf};
+
+/// File name of the fields in the output folder.
+pub const FIELDS_FILE: &str = "fields.nc";
+
+/// Deflate level of the fields (1-9): 4 is near the best ratio at a
+/// fraction of level 9's time.
+const DEFLATE: i32 = 4;
+
+/// Appends one time slice per output time to `fields.nc`.
+pub struct FieldsWriter {
+    file: netcdf::FileMut,
+    path: PathBuf,
+    slices: usize,
+    coupled: bool,
+}
+
+/// The names of the cell-centred fluid fields, with units and meaning.
+const FLUID_FIELDS: [(&str, &str, &str); 4] = [
+    ("u_x", "m s-1", "interstitial fluid velocity along x"),
+    ("u_y", "m s-1", "interstitial fluid velocity along y"),
+    ("u_z", "m s-1", "interstitial fluid velocity along z"),
+    ("pressure", "Pa", "dynamic pressure (hydrostatic part removed), zero at the outlet"),
+];
+
+impl FieldsWriter {
+    /// Creates `fields.nc` in `dir` for `sim` (whose case has a layer),
+    /// with its coordinates and attributes. An existing file is an error
+    /// unless `force`.
+    pub fn create(dir: &Path, case: &Case, sim: &Simulation, force: bool) -> Result<FieldsWriter, OutputError> {
+        let path = dir.join(FIELDS_FILE);
+        let fail = |e: netcdf::Error| OutputError { path: path.clone(), message: format!("cannot write NetCDF: {e}") };
+        let Some(spec) = &sim.layer else {
+            return Err(OutputError { path, message: "the case measures no layer (no grid)".into() });
+        };
+        if force && path.exists() {
+            std::fs::remove_file(&path).map_err(|e| super::io_error(&path, e))?;
+        }
+        let mut options = netcdf::Options::NETCDF4;
+        if !force {
+            options |= netcdf::Options::NOCLOBBER;
+        }
+        let mut file = netcdf::create_with(&path, options).map_err(|e| OutputError {
+            path: path.clone(),
+            message: if path.exists() {
+                "a previous run's fields.nc is there; pass --out with another folder, or --force to replace it".into()
+            } else {
+                format!("cannot create the NetCDF file: {e}")
+            },
+        })?;
+        let coupled = sim.fluid.is_some();
+        define(&mut file, case, sim, &spec.grid, coupled, spec.settings.resolution).map_err(fail)?;
+        file.sync().map_err(fail)?;
+        Ok(FieldsWriter { file, path, slices: 0, coupled })
+    }
+
+    /// Path of the file.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Time slices written.
+    pub fn slices(&self) -> usize {
+        self.slices
+    }
+
+    /// Appends the slice of `layer` (and the fluid of `sim` when coupled),
+    /// then syncs the file.
+    pub fn record(&mut self, sim: &Simulation, layer: &LayerState) -> Result<(), OutputError> {
+        let t = self.slices;
+        let write = |file: &mut netcdf::FileMut| -> Result<(), netcdf::Error> {
+            put(file, "porosity", &layer.porosity, (t, .., .., ..))?;
+            put(file, "porosity_profile", &layer.profile.porosity, (t, ..))?;
+            if let (true, Some(fluid)) = (self.coupled, &sim.fluid) {
+                for (a, (name, _, _)) in FLUID_FIELDS[..3].iter().enumerate() {
+                    put(file, name, &fluid.cell_velocity(a), (t, .., .., ..))?;
+                }
+                put(file, "pressure", &fluid.pressure, (t, .., .., ..))?;
+            }
+            for ((name, _, _), value) in LayerDiagnostics::FIELDS.iter().zip(layer.diagnostics.values()) {
+                put(file, name, &[value], t..t + 1)?;
+            }
+            file.sync()
+        };
+        write(&mut self.file)
+            .map_err(|e| OutputError { path: self.path.clone(), message: format!("cannot append slice {t}: {e}") })?;
+        self.slices += 1;
+        Ok(())
+    }
+
+    /// Closes the file.
+    pub fn close(self) -> Result<(), OutputError> {
+        let path = self.path.clone();
+        self.file.close().map_err(|e| OutputError { path, message: format!("cannot close the NetCDF file: {e}") })
+    }
+}
+
+fn put<E>(file: &mut netcdf::FileMut, name: &str, values: &[f64], extents: E) -> Result<(), netcdf::Error>
+where
+    E: TryInto<netcdf::Extents>,
+    E::Error: Into<netcdf::Error>,
+{
+    let mut var = file.variable_mut(name).ok_or_else(|| netcdf::Error::Str(format!("no variable `{name}`")))?;
+    var.put_values(values, extents)
+}
+
+/// Declares dimensions, coordinates, variables and global attributes.
+fn define(
+    file: &mut netcdf::FileMut,
+    case: &Case,
+    sim: &Simulation,
+    grid: &Grid,
+    coupled: bool,
+    resolution: f64,
+) -> Result<(), netcdf::Error> {
+    let [nx, ny, nz] = grid.cells;
+    let profile = crate::layer::Profile::measure(&sim.particles, &sim.domain, resolution);
+    file.add_unlimited_dimension("time")?;
+    file.add_dimension("z", nz)?;
+    file.add_dimension("y", ny)?;
+    file.add_dimension("x", nx)?;
+    file.add_dimension("z_profile", profile.porosity.len())?;
+
+    let axes = [("x", "X", nx, 0), ("y", "Y", ny, 1), ("z", "Z", nz, 2)];
+    for (name, axis, n, a) in axes {
+        let centres: Vec<f64> = (0..n).map(|i| grid.origin[a] + (i as f64 + 0.5) * grid.spacing[a]).collect();
+        let mut var = file.add_variable::<f64>(name, &[name])?;
+        var.put_attribute("units", "m")?;
+        var.put_attribute("axis", axis)?;
+        var.put_attribute("long_name", format!("{name} of the grid cell centre"))?;
+        var.put_values(&centres, ..)?;
+    }
+    let mut var = file.add_variable::<f64>("z_profile", &["z_profile"])?;
+    var.put_attribute("units", "m")?;
+    var.put_attribute("axis", "Z")?;
+    var.put_attribute("long_name", "height of the profile slab centre")?;
+    var.put_attribute("slab_thickness_m", profile.thickness)?;
+    var.put_values(&profile.centres(), ..)?;
+
+    let grid_fields = std::iter::once(("porosity", "1", "porosity (fluid volume fraction) of the grid cell"))
+        .chain(FLUID_FIELDS.iter().copied().filter(|_| coupled));
+    for (name, units, long_name) in grid_fields {
+        let mut var = file.add_variable::<f64>(name, &["time", "z", "y", "x"])?;
+        var.set_chunking(&[1, nz, ny, nx])?;
+        var.set_compression(DEFLATE, true)?;
+        var.put_attribute("units", units)?;
+        var.put_attribute("long_name", long_name)?;
+    }
+    let mut var = file.add_variable::<f64>("porosity_profile", &["time", "z_profile"])?;
+    var.set_chunking(&[1, profile.porosity.len()])?;
+    var.set_compression(DEFLATE, true)?;
+    var.put_attribute("units", "1")?;
+    var.put_attribute("long_name", "horizontally averaged porosity in the slab (exact sphere-slab volumes)")?;
+
+    for (name, units, long_name) in LayerDiagnostics::FIELDS {
+        let mut var = file.add_variable::<f64>(name, &["time"])?;
+        var.set_chunking(&[1024])?;
+        var.put_attribute("units", units)?;
+        var.put_attribute("long_name", long_name)?;
+        if name == "time" {
+            var.put_attribute("axis", "T")?;
+            var.put_attribute("standard_name", "time")?;
+        }
+    }
+
+    file.add_attribute("Conventions", "CF-1.8")?;
+    file.add_attribute("title", format!("sedem run of case `{}`: filtration-layer porosity", case.name))?;
+    file.add_attribute("source", format!("sedem {}", env!("CARGO_PKG_VERSION")))?;
+    file.add_attribute(
+        "coupling",
+        if coupled { "two-way (coarse fluid grid)" } else { "decoupled (fluid at rest, pure Stokes drag)" },
+    )?;
+    file.add_attribute("particles", sim.particles.len() as u64)?;
+    file.add_attribute("viscosity_Pa_s", case.file.fluid.viscosity)?;
+    file.add_attribute("cell_size_m", grid.spacing.as_slice().to_vec())?;
+    file.add_attribute("profile_resolution_m", profile.thickness)?;
+    if let Some(filter) = &case.file.filter {
+        file.add_attribute("medium_resistance_per_m", filter.resistance)?;
+        file.add_attribute("cake_solid_fraction", filter.cake_solid_fraction)?;
+    }
+    file.add_attribute(
+        "cake_criterion",
+        "cake top: highest height where the profile's solid fraction, averaged over one largest diameter, \
+         reaches cake_solid_fraction",
+    )?;
+    file.add_attribute("case", case.source.as_str())?;
+    Ok(())
+}
