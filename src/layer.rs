@@ -6,8 +6,9 @@
 //! exact volume between each slab's planes, pi (r^2 t - t^3 / 3) between the
 //! plane offsets t from its centre, so it resolves the wall oscillation of a
 //! packing near the medium at slabs of d/10, and it sums to the particles'
-//! volume exactly (spheres are whole inside the box: periodic images are
-//! the same sphere, walls keep them in).
+//! volume exactly (periodic images are the same sphere, and the cap that a
+//! contact overlap presses into the floor or the top is kept in the edge
+//! slab).
 
 use crate::fluid::{Fluid, cell_porosity, grid::Grid};
 use crate::particles::Particles;
@@ -45,8 +46,11 @@ impl Profile {
             let first = (((x.z - r - bottom) / thickness).floor().max(0.0) as usize).min(slabs - 1);
             let last = (((x.z + r - bottom) / thickness).floor().max(0.0) as usize).min(slabs - 1);
             for (k, s) in solid.iter_mut().enumerate().take(last + 1).skip(first) {
-                let lo = bottom + k as f64 * thickness - x.z;
-                let hi = lo + thickness;
+                // A sphere pressed into the floor or the top by its contact
+                // overlap keeps that cap in the edge slab: the profile holds
+                // the particles' whole volume.
+                let lo = if k == 0 { -r } else { bottom + k as f64 * thickness - x.z };
+                let hi = if k + 1 == slabs { r } else { bottom + (k + 1) as f64 * thickness - x.z };
                 *s += below(r, hi) - below(r, lo);
             }
         }
