@@ -71,8 +71,12 @@ fn settled_frictionless_bed_packs_randomly_close_with_the_wall_oscillation() {
         assert!(top > 8.0 * D && top < 12.0 * D, "bed height {:.2} d", top / D);
         let profile = &bed.profile;
         let z = profile.centres();
-        let band: Vec<f64> =
-            z.iter().zip(&profile.porosity).filter(|(z, _)| **z > 3.0 * D && **z < top - 2.0 * D).map(|(_, e)| *e).collect();
+        let band: Vec<f64> = z
+            .iter()
+            .zip(&profile.porosity)
+            .filter(|(z, _)| **z > 3.0 * D && **z < top - 2.0 * D)
+            .map(|(_, e)| *e)
+            .collect();
         bulk.push(band.iter().sum::<f64>() / band.len() as f64);
 
         // The wall oscillation over the first 1.5 d.
