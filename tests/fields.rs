@@ -126,9 +126,7 @@ fn netcdf_round_trip_is_exact_in_rust_and_in_xarray() {
         if k == 0 {
             let grid = &sim.layer.as_ref().expect("layer").grid;
             for (a, name) in ["x", "y", "z"].iter().enumerate() {
-                let c: Vec<f64> =
-                    (0..grid.cells[a]).map(|i| grid.origin[a] + (i as f64 + 0.5) * grid.spacing[a]).collect();
-                add(name, &c);
+                add(name, &grid.centres(a));
             }
             add("z_profile", &layer.profile.centres());
         }

@@ -54,6 +54,11 @@ pub enum Lattice {
 pub type Stencil = [(u32, f64); 8];
 
 impl Grid {
+    /// Cell-centre coordinates along `axis`, m.
+    pub fn centres(&self, axis: usize) -> Vec<f64> {
+        (0..self.cells[axis]).map(|i| self.origin[axis] + (i as f64 + 0.5) * self.spacing[axis]).collect()
+    }
+
     /// Whether `axis` is periodic.
     pub fn periodic(&self, axis: usize) -> bool {
         self.faces[axis][0] == FluidFace::Periodic

@@ -136,9 +136,8 @@ fn define(
     file.add_dimension("x", nx)?;
     file.add_dimension("z_profile", profile.porosity.len())?;
 
-    let axes = [("x", "X", nx, 0), ("y", "Y", ny, 1), ("z", "Z", nz, 2)];
-    for (name, axis, n, a) in axes {
-        let centres: Vec<f64> = (0..n).map(|i| grid.origin[a] + (i as f64 + 0.5) * grid.spacing[a]).collect();
+    for (a, (name, axis)) in [("x", "X"), ("y", "Y"), ("z", "Z")].into_iter().enumerate() {
+        let centres = grid.centres(a);
         let mut var = file.add_variable::<f64>(name, &[name])?;
         var.put_attribute("units", "m")?;
         var.put_attribute("axis", axis)?;
