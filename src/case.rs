@@ -238,7 +238,106 @@ pub struct MaterialSpec {
     /// coupled runs, in the drag on the fluid.
     #[serde(default)]
     pub fixed: bool,
+    /// Poisson ratio nu (default 0.25): sets the Mindlin tangential stiffness
+    /// k_t = 2 (1 - nu) / (2 - nu) k_n.
+    #[serde(default = "default_poisson_ratio")]
+    pub poisson_ratio: f64,
+    /// Sliding (Coulomb) friction coefficient mu_s (default 0); needs
+    /// `contact.tangential`.
+    #[serde(default)]
+    pub friction: f64,
+    /// Rolling friction coefficient mu_r, dimensionless (default 0): the
+    /// rolling torque is at most mu_r R* |F_n|; needs `contact.rolling`.
+    #[serde(default)]
+    pub rolling_friction: f64,
+    /// Work of adhesion w = 2 gamma, J/m^2 (default 0): pull-off 2 pi w R*
+    /// (DMT) or 3/2 pi w R* (JKR); needs `contact.adhesion`.
+    #[serde(default)]
+    pub work_of_adhesion: f64,
 }
+
+fn default_poisson_ratio() -> f64 {
+    0.25
+}
+
+/// The tangential law of `[contact]`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TangentialLaw {
+    /// No tangential force: particles do not rotate (the paper's column).
+    #[default]
+    Off,
+    /// Mindlin no-slip stiffness with a history spring, Coulomb-limited.
+    Mindlin,
+}
+
+/// The rolling-resistance law of `[contact]`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RollingLaw {
+    /// No rolling resistance.
+    #[default]
+    Off,
+    /// A constant torque mu_r R* |F_n| against the relative rolling.
+    ConstantTorque,
+    /// Elastic-plastic spring-dashpot (EPSD).
+    Epsd,
+}
+
+/// The adhesion law of `[contact]`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AdhesionLaw {
+    /// No adhesion.
+    #[default]
+    Off,
+    /// Derjaguin-Muller-Toporov: a constant pull 2 pi w R* while touching.
+    Dmt,
+    /// Johnson-Kendall-Roberts: contact kept until the JKR separation.
+    Jkr,
+}
+
+/// `[contact]`: the laws that act besides Hertz (and the materials'
+/// damping). A law that is off costs nothing.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ContactSpec {
+    /// `"off"` (default) or `"mindlin"`.
+    #[serde(default)]
+    pub tangential: TangentialLaw,
+    /// `"off"` (default), `"constant_torque"` or `"epsd"`.
+    #[serde(default)]
+    pub rolling: RollingLaw,
+    /// `"off"` (default), `"dmt"` or `"jkr"`.
+    #[serde(default)]
+    pub adhesion: AdhesionLaw,
+    /// Viscous damping ratio eta_r of the EPSD rolling dashpot (default 0.3,
+    /// Ai et al. 2011).
+    #[serde(default = "default_rolling_damping")]
+    pub rolling_damping: f64,
+}
+
+fn default_rolling_damping() -> f64 {
+    0.3
+}
+
+/// `[[pair]]`: coefficients of one material pair (or a material and the
+/// walls, `"wall"`) that replace the mixing rules.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PairSpec {
+    /// The two material names; `"wall"` names the domain's walls.
+    pub materials: [String; 2],
+    /// Sliding friction coefficient.
+    pub friction: Option<f64>,
+    /// Rolling friction coefficient.
+    pub rolling_friction: Option<f64>,
+    /// Work of adhesion, J/m^2.
+    pub work_of_adhesion: Option<f64>,
+}
+
+/// The name by which `[[pair]]` refers to the walls.
+pub const WALL_MATERIAL: &str = "wall";
 
 /// A particle size distribution (diameters, m).
 #[derive(Debug, Clone, Deserialize)]
@@ -284,6 +383,8 @@ pub enum ParticleBlock {
         positions: Vec<[f64; 3]>,
         /// Initial velocities, m/s (default at rest).
         velocities: Option<Vec<[f64; 3]>>,
+        /// Initial angular velocities, rad/s (default none).
+        angular_velocities: Option<Vec<[f64; 3]>>,
     },
     /// A vertical stack: centres at `base + i * spacing * z`, i = 0..count.
     Column {
@@ -460,6 +561,12 @@ pub struct CaseFile {
     pub output: OutputSpec,
     /// A filter medium on the z_min face (filtration cases).
     pub filter: Option<FilterSpec>,
+    /// Contact laws beyond Hertz.
+    #[serde(default)]
+    pub contact: ContactSpec,
+    /// Per-pair coefficients.
+    #[serde(default)]
+    pub pair: Vec<PairSpec>,
 }
 
 fn default_gravity() -> [f64; 3] {
@@ -679,6 +786,138 @@ fn validate_fields(c: &CaseFile) -> Result<(), CaseError> {
     Ok(())
 }
 
+/// Material and pair keys of one contact coefficient, the law it needs, and
+/// whether that law is on.
+struct Coefficient {
+    key: &'static str,
+    law: &'static str,
+    on: bool,
+    material: fn(&MaterialSpec) -> f64,
+    pair: fn(&PairSpec) -> Option<f64>,
+}
+
+fn validate_contact(c: &CaseFile) -> Result<(), CaseError> {
+    let contact = &c.contact;
+    let coefficients = [
+        Coefficient {
+            key: "friction",
+            law: "tangential = \"mindlin\"",
+            on: contact.tangential != TangentialLaw::Off,
+            material: |m| m.friction,
+            pair: |p| p.friction,
+        },
+        Coefficient {
+            key: "rolling_friction",
+            law: "rolling = \"constant_torque\" or \"epsd\"",
+            on: contact.rolling != RollingLaw::Off,
+            material: |m| m.rolling_friction,
+            pair: |p| p.rolling_friction,
+        },
+        Coefficient {
+            key: "work_of_adhesion",
+            law: "adhesion = \"dmt\" or \"jkr\"",
+            on: contact.adhesion != AdhesionLaw::Off,
+            material: |m| m.work_of_adhesion,
+            pair: |p| p.work_of_adhesion,
+        },
+    ];
+    for (i, m) in c.material.iter().enumerate() {
+        if m.name == WALL_MATERIAL {
+            return Err(CaseError::new(
+                format!("material[{i}].name"),
+                "`wall` is reserved: [[pair]] uses it for the domain's walls",
+                "give the material another name",
+            ));
+        }
+        if !(m.poisson_ratio > -1.0 && m.poisson_ratio <= 0.5) {
+            return Err(CaseError::new(
+                format!("material[{i}].poisson_ratio"),
+                format!("a Poisson ratio must lie in (-1, 0.5], got {}", m.poisson_ratio),
+                "give the material's Poisson ratio (glass 0.22, steel 0.3), or remove the key for 0.25",
+            ));
+        }
+    }
+    let known = |name: &str| name == WALL_MATERIAL || c.material.iter().any(|m| m.name == name);
+    for (i, pair) in c.pair.iter().enumerate() {
+        let [a, b] = &pair.materials;
+        for name in [a, b] {
+            if !known(name) {
+                return Err(CaseError::new(
+                    format!("pair[{i}].materials"),
+                    format!("no material is named `{name}`"),
+                    "name two materials of [[material]], or a material and \"wall\"",
+                ));
+            }
+        }
+        if a == WALL_MATERIAL && b == WALL_MATERIAL {
+            return Err(CaseError::new(
+                format!("pair[{i}].materials"),
+                "walls do not touch each other",
+                "pair a material with \"wall\"",
+            ));
+        }
+        let same = |p: &PairSpec| {
+            let [x, y] = &p.materials;
+            (x == a && y == b) || (x == b && y == a)
+        };
+        if c.pair[..i].iter().any(same) {
+            return Err(CaseError::new(
+                format!("pair[{i}].materials"),
+                format!("the pair ({a}, {b}) is given twice"),
+                "merge the two [[pair]] tables",
+            ));
+        }
+    }
+    for coefficient in &coefficients {
+        let mut any = false;
+        let values = c
+            .material
+            .iter()
+            .enumerate()
+            .map(|(i, m)| (format!("material[{i}].{}", coefficient.key), Some((coefficient.material)(m))))
+            .chain(
+                c.pair
+                    .iter()
+                    .enumerate()
+                    .map(|(i, p)| (format!("pair[{i}].{}", coefficient.key), (coefficient.pair)(p))),
+            );
+        for (key, value) in values {
+            let Some(value) = value else { continue };
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(CaseError::new(
+                    key,
+                    format!("{} must be a finite number >= 0, got {value}", coefficient.key),
+                    format!("give {} >= 0 (SI units), or remove the key", coefficient.key),
+                ));
+            }
+            if value > 0.0 && !coefficient.on {
+                return Err(CaseError::new(
+                    key,
+                    format!("{} is given but its law is off", coefficient.key),
+                    format!("set [contact] {}, or remove the key", coefficient.law),
+                ));
+            }
+            any |= value > 0.0;
+        }
+        if coefficient.on && !any {
+            let law_key = coefficient.law.split(' ').next().unwrap_or(coefficient.law);
+            return Err(CaseError::new(
+                format!("contact.{law_key}"),
+                format!("the law is on but no material or pair gives {}", coefficient.key),
+                format!("give {} in the [[material]] (or [[pair]]) tables, or switch the law off", coefficient.key),
+            ));
+        }
+    }
+    if !(contact.rolling_damping.is_finite() && contact.rolling_damping >= 0.0) {
+        return Err(CaseError::new(
+            "contact.rolling_damping",
+            format!("the EPSD damping ratio must be >= 0, got {}", contact.rolling_damping),
+            "use 0.3 (Ai et al. 2011) or remove the key",
+        ));
+    }
+    Ok(())
+}
+
 fn validate(c: &CaseFile) -> Result<(), CaseError> {
     finite3("gravity", &c.gravity)?;
     finite3("domain.min", &c.domain.min)?;
@@ -761,6 +1000,7 @@ fn validate(c: &CaseFile) -> Result<(), CaseError> {
             ));
         }
     }
+    validate_contact(c)?;
     if c.particles.is_empty() {
         return Err(CaseError::new("particles", "no particle block is defined", "add a [[particles]] table"));
     }

@@ -27,7 +27,7 @@ pub struct ContactRecord {
 pub struct Snapshot {
     /// Simulated time, s.
     pub time: f64,
-    /// Kinetic energy, J.
+    /// Kinetic energy, translational and rotational, J.
     pub kinetic: f64,
     /// Potential energy in effective gravity, -sum m g_eff . x, J.
     pub potential: f64,
@@ -68,6 +68,9 @@ pub fn measure(sim: &Simulation) -> Snapshot {
     for k in 0..p.len() {
         let g = sim.body.gravity[p.material[k] as usize];
         kinetic += 0.5 * p.mass[k] * p.velocity[k].norm_squared();
+        if p.rotates() && p.inv_inertia[k] > 0.0 {
+            kinetic += 0.5 * p.angular_velocity[k].norm_squared() / p.inv_inertia[k];
+        }
         potential -= p.mass[k] * g.dot(&p.position[k]);
         weight += p.mass[k] * g.norm();
     }

@@ -104,8 +104,15 @@ impl DriftReport {
 #[derive(Debug, Clone, Default)]
 pub struct Integrator {
     flight: Vec<FlightCoefficients>,
+    /// Rotating runs with drag: e^(-dt / tau_r) per particle, with the
+    /// rotational relaxation time tau_r = I / (8 pi mu r^3) = 0.3 tau.
+    spin_decay: Vec<f64>,
     for_step: f64,
 }
+
+/// Rotational over translational Stokes relaxation time of a sphere:
+/// (2/5 m r^2 / (8 pi mu r^3)) / (m / (6 pi mu r)) = 3/10.
+pub const SPIN_RELAXATION_RATIO: f64 = 0.3;
 
 impl Integrator {
     /// Marks the cached coefficients stale (after the particles were reordered).
@@ -121,6 +128,11 @@ impl Integrator {
                 self.flight.extend(taus.map(|(&tau, &f)| FlightCoefficients::new(dt, tau / f)));
             } else {
                 self.flight.extend(p.relaxation_time.iter().map(|&tau| FlightCoefficients::new(dt, tau)));
+            }
+            self.spin_decay.clear();
+            if p.rotates() {
+                self.spin_decay
+                    .extend(p.relaxation_time.iter().map(|&tau| (-dt / (SPIN_RELAXATION_RATIO * tau)).exp()));
             }
             self.for_step = dt;
         }
@@ -185,6 +197,9 @@ impl Integrator {
         } else {
             run(&step, 0, position, position_low, velocity, speed, drag_impulse)
         };
+        if p.rotates() {
+            self.turn(p, dt, body.drag, parallel);
+        }
         report.max_speed = report.max_speed.sqrt();
         report.max_displacement = report.max_displacement.sqrt();
         report.max_moved = if listed { report.max_moved.sqrt() } else { f64::INFINITY };
@@ -195,9 +210,37 @@ impl Integrator {
         report
     }
 
-    /// Second half of the step: half kick with the new contact force.
+    /// Half kick of the angular velocities with the contact torque, then
+    /// (with drag) the exact decay towards the fluid's spin over `dt` (s):
+    /// omega_f + (omega - omega_f) e^(-dt / tau_r), the Stokes torque
+    /// 8 pi mu r^3 (omega_f - omega) integrated exactly.
+    fn turn(&self, p: &mut Particles, dt: f64, drag: bool, parallel: bool) {
+        let half = 0.5 * dt;
+        let Particles { angular_velocity, torque, inv_inertia, fluid_spin, .. } = p;
+        let decay = &self.spin_decay;
+        let update = |k: usize, w: &mut Vec3| {
+            *w += torque[k] * (inv_inertia[k] * half);
+            if drag && inv_inertia[k] > 0.0 {
+                let spin = fluid_spin.get(k).copied().unwrap_or_else(Vec3::zeros);
+                *w = spin + (*w - spin) * decay[k];
+            }
+        };
+        if parallel {
+            angular_velocity.par_iter_mut().enumerate().for_each(|(k, w)| update(k, w));
+        } else {
+            angular_velocity.iter_mut().enumerate().for_each(|(k, w)| update(k, w));
+        }
+    }
+
+    /// Second half of the step: half kick with the new contact force (and
+    /// torque).
     pub fn kick(&self, p: &mut Particles, dt: f64, parallel: bool) {
         let half = 0.5 * dt;
+        if p.rotates() {
+            let Particles { angular_velocity, torque, inv_inertia, .. } = &mut *p;
+            let spin = angular_velocity.iter_mut().zip(torque.iter().zip(inv_inertia.iter()));
+            spin.for_each(|(w, (q, i))| *w += q * (i * half));
+        }
         let Particles { velocity, force, inv_mass, .. } = p;
         if parallel {
             velocity

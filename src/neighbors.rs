@@ -24,6 +24,10 @@ pub struct NeighborList {
     offsets: Vec<u32>,
     /// Per slot, where its neighbours with higher slots begin in `neighbors`.
     later: Vec<u32>,
+    /// Per slot (and one past the last), the number of half-list entries of
+    /// the slots before it: the index of its first pair in pair-aligned
+    /// arrays such as the contact history.
+    pair_starts: Vec<u32>,
     neighbors: Vec<u32>,
     /// Per slot, bit w set if wall w of the domain is within r + skin.
     wall_mask: Vec<u8>,
@@ -80,6 +84,7 @@ impl NeighborList {
             cell_neighbors,
             offsets: vec![0],
             later: Vec::new(),
+            pair_starts: vec![0],
             neighbors: Vec::new(),
             wall_mask: Vec::new(),
             wraps: Vec::new(),
@@ -99,6 +104,19 @@ impl NeighborList {
     #[inline(always)]
     pub fn later_of(&self, i: usize) -> &[u32] {
         &self.neighbors[self.later[i] as usize..self.offsets[i + 1] as usize]
+    }
+
+    /// Index of slot `i`'s first pair (its first [`NeighborList::later_of`]
+    /// entry) in pair-aligned arrays; slots `a..b` own the pairs
+    /// `pair_start(a)..pair_start(b)`.
+    #[inline(always)]
+    pub fn pair_start(&self, i: usize) -> usize {
+        self.pair_starts[i] as usize
+    }
+
+    /// Number of pairs (half-list entries).
+    pub fn pair_count(&self) -> usize {
+        self.pair_starts.last().map_or(0, |&n| n as usize)
     }
 
     /// Bit mask of the walls near slot `i` (bit w: `domain.walls[w]`).
@@ -189,6 +207,8 @@ impl NeighborList {
         self.offsets.clear();
         self.offsets.push(0);
         self.later.clear();
+        self.pair_starts.clear();
+        self.pair_starts.push(0);
         self.wraps.clear();
         self.neighbors.clear();
         for (i, l) in lists.iter().enumerate() {
@@ -202,6 +222,8 @@ impl NeighborList {
             }));
             self.neighbors.extend_from_slice(l);
             self.offsets.push(self.neighbors.len() as u32);
+            let pairs = self.pair_starts[i] + (l.len() - split) as u32;
+            self.pair_starts.push(pairs);
         }
         self.wall_mask.clear();
         self.wall_mask.extend(p.position.iter().zip(&p.radius).map(|(x, &r)| {

@@ -4,6 +4,7 @@
 //! spatial neighbours close in memory; `id` is the stable name of a particle
 //! that every output uses.
 
+use crate::contact::history::ContactState;
 use nalgebra::Vector3;
 
 /// Three-vector of f64 (m, m/s or N depending on the array).
@@ -52,6 +53,21 @@ pub struct Particles {
     /// Coupled runs only: momentum gained by drag since the last fluid
     /// step, N s.
     pub drag_impulse: Vec<Vec3>,
+    /// Rotating runs only (empty otherwise): angular velocity, rad/s.
+    pub angular_velocity: Vec<Vec3>,
+    /// Rotating runs only: contact torque about the centre, N m.
+    pub torque: Vec<Vec3>,
+    /// Rotating runs only: 1 / moment of inertia (2/5 m r^2), 1/(kg m^2);
+    /// 0 for fixed particles.
+    pub inv_inertia: Vec<f64>,
+    /// Coupled rotating runs only: the fluid's angular velocity (half its
+    /// vorticity) at the particle, rad/s.
+    pub fluid_spin: Vec<Vec3>,
+    /// Runs with contact history only: each particle's contact with each
+    /// wall, `wall_count` entries per particle.
+    pub wall_contacts: Vec<ContactState>,
+    /// Entries of `wall_contacts` per particle.
+    pub wall_count: usize,
 }
 
 impl Particles {
@@ -106,6 +122,49 @@ impl Particles {
             apply(&mut self.drag_factor, order);
             apply(&mut self.drag_impulse, order);
         }
+        if self.rotates() {
+            apply(&mut self.angular_velocity, order);
+            apply(&mut self.torque, order);
+            apply(&mut self.inv_inertia, order);
+            if !self.fluid_spin.is_empty() {
+                apply(&mut self.fluid_spin, order);
+            }
+        }
+        if self.wall_count > 0 && !self.wall_contacts.is_empty() {
+            let stride = self.wall_count;
+            let permuted: Vec<ContactState> = order
+                .iter()
+                .flat_map(|&k| self.wall_contacts[k as usize * stride..(k as usize + 1) * stride].iter().copied())
+                .collect();
+            self.wall_contacts = permuted;
+        }
+    }
+
+    /// Allocates the rotation arrays with the given initial angular
+    /// velocities (rad/s, one per particle); fixed particles (1/m = 0) do
+    /// not turn either.
+    pub fn enable_rotation(&mut self, spins: Vec<Vec3>) {
+        self.angular_velocity = spins;
+        self.torque = vec![Vec3::zeros(); self.len()];
+        self.inv_inertia = (0..self.len())
+            .map(|k| {
+                if self.inv_mass[k] == 0.0 { 0.0 } else { 1.0 / (0.4 * self.mass[k] * self.radius[k] * self.radius[k]) }
+            })
+            .collect();
+        if self.coupled() {
+            self.fluid_spin = vec![Vec3::zeros(); self.len()];
+        }
+    }
+
+    /// Whether the particles rotate (some law applies torques, or a spin was given).
+    pub fn rotates(&self) -> bool {
+        !self.angular_velocity.is_empty()
+    }
+
+    /// Allocates the wall-contact history, `walls` entries per particle.
+    pub fn enable_wall_history(&mut self, walls: usize) {
+        self.wall_count = walls;
+        self.wall_contacts = vec![ContactState::default(); walls * self.len()];
     }
 
     /// Allocates the coupling arrays (fluid at rest, plain Stokes drag).
@@ -115,6 +174,9 @@ impl Particles {
         self.fluid_acceleration = vec![Vec3::zeros(); n];
         self.drag_factor = vec![1.0; n];
         self.drag_impulse = vec![Vec3::zeros(); n];
+        if self.rotates() {
+            self.fluid_spin = vec![Vec3::zeros(); n];
+        }
     }
 
     /// Whether the coupling arrays are in use.

@@ -16,9 +16,20 @@ struct Origin {
     index: usize,
 }
 
+/// The initial particles and, if any block gives them, their angular
+/// velocities (rad/s, one per particle).
+pub struct Start {
+    /// The particles.
+    pub particles: Particles,
+    /// Initial angular velocities, if some block gives them.
+    pub spins: Option<Vec<Vec3>>,
+}
+
 /// Generates every block's particles and checks the start is valid.
-pub fn build_particles(case: &Case, domain: &Domain) -> Result<Particles, CaseError> {
+pub fn build_particles(case: &Case, domain: &Domain) -> Result<Start, CaseError> {
     let mut particles = Particles::default();
+    let mut spins = Vec::new();
+    let mut spun = false;
     let mut origins = Vec::new();
     for (b, block) in case.file.particles.iter().enumerate() {
         let key = format!("particles[{b}]");
@@ -35,8 +46,11 @@ pub fn build_particles(case: &Case, domain: &Domain) -> Result<Particles, CaseEr
         })?;
         let density = case.file.material[mat_index].density;
         let placed = place_block(block, &key, domain)?;
+        let block_spins = block_spins(block, &key, placed.len())?;
+        spun |= block_spins.is_some();
         for (index, (centre, radius, velocity)) in placed.into_iter().enumerate() {
             particles.push(mat_index as u16, radius, density, centre, velocity);
+            spins.push(block_spins.as_ref().map_or(Vec3::zeros(), |s| s[index]));
             origins.push(Origin { block: b, index });
         }
     }
@@ -44,7 +58,30 @@ pub fn build_particles(case: &Case, domain: &Domain) -> Result<Particles, CaseEr
         check_inside(domain, particles.position[k], particles.radius[k], origin)?;
     }
     check_no_overlap(&particles, domain, &origins)?;
-    Ok(particles)
+    Ok(Start { particles, spins: spun.then_some(spins) })
+}
+
+/// The angular velocities an explicit block gives, checked against its
+/// `count` positions.
+fn block_spins(block: &ParticleBlock, key: &str, count: usize) -> Result<Option<Vec<Vec3>>, CaseError> {
+    let ParticleBlock::Explicit { angular_velocities: Some(spins), .. } = block else {
+        return Ok(None);
+    };
+    if spins.len() != count {
+        return Err(CaseError::new(
+            format!("{key}.angular_velocities"),
+            format!("{} angular velocities for {count} positions", spins.len()),
+            "give one angular velocity (rad/s) per position, or none",
+        ));
+    }
+    if let Some(bad) = spins.iter().position(|w| !w.iter().all(|c| c.is_finite())) {
+        return Err(CaseError::new(
+            format!("{key}.angular_velocities[{bad}]"),
+            "an angular velocity has a non-finite component",
+            "give finite numbers in rad/s",
+        ));
+    }
+    Ok(Some(spins.iter().map(|&w| Vec3::from(w)).collect()))
 }
 
 fn block_material(block: &ParticleBlock) -> &str {

@@ -182,7 +182,8 @@ impl Simulation {
     /// Builds a simulation from a validated case.
     pub fn new(case: &Case, options: RunOptions) -> Result<Simulation, CaseError> {
         let domain = Domain::new(&case.file.domain);
-        let mut particles = setup::build_particles(case, &domain)?;
+        let start = setup::build_particles(case, &domain)?;
+        let mut particles = start.particles;
         let fluid = &case.file.fluid;
         let gravity_vec = Vec3::from(case.file.gravity);
         let buoyant = |m: &crate::case::MaterialSpec| gravity_vec * (1.0 - fluid.density.unwrap_or(0.0) / m.density);
@@ -200,8 +201,15 @@ impl Simulation {
             }
         }
         let body = BodyForces { gravity, drag };
-        let contact = ContactModel::new(case);
         let d_max = particles.radius.iter().fold(0.0f64, |m, &r| m.max(2.0 * r));
+        let contact = ContactModel::new(case, 0.5 * d_max);
+        if contact.rotates() || start.spins.is_some() {
+            let n = particles.len();
+            particles.enable_rotation(start.spins.unwrap_or_else(|| vec![Vec3::zeros(); n]));
+        }
+        if contact.laws.any() {
+            particles.enable_wall_history(domain.walls.len());
+        }
         let skin = case.file.run.neighbor_skin * d_max;
         for axis in 0..3 {
             let length = domain.lengths()[axis];
@@ -439,8 +447,10 @@ impl Simulation {
         self.parallel
     }
 
-    /// Contact forces after a step of `dt` (s).
-    fn compute_forces(&mut self, dt: f64) -> ContactStats {
+    /// Contact forces (and torques) after a step of `dt` (s); springs with
+    /// history advance by the drift of that step, so `dt = 0` evaluates the
+    /// present state without changing it.
+    pub fn compute_forces(&mut self, dt: f64) -> ContactStats {
         let auto = matches!(self.step_control.policy, StepPolicy::Auto { .. });
         // Closing times beyond four steps cannot limit the next step, which
         // at most doubles and keeps half the closing time as margin.
@@ -457,7 +467,10 @@ impl Simulation {
         )
     }
 
-    fn rebuild_neighbors(&mut self) {
+    /// Rebuilds the neighbour list now: wraps the centres, drops particles
+    /// that left, sorts the slots by cell and carries the contact history
+    /// over (the step does this whenever a particle has moved half a skin).
+    pub fn rebuild_neighbors(&mut self) {
         for x in &mut self.particles.position {
             self.domain.wrap(x);
         }
@@ -469,7 +482,11 @@ impl Simulation {
                 self.lost += leaving;
             }
         }
+        let carried = self.contact.carry_history(&self.neighbors, &self.particles.id);
         self.neighbors.build(&mut self.particles, &self.domain, self.parallel);
+        if let Some(carried) = carried {
+            self.contact.restore_history(carried, &self.neighbors, &self.particles.id, self.initial_count);
+        }
         self.integrator.invalidate();
     }
 

@@ -1,21 +1,54 @@
 //! Contact forces between spheres and between spheres and walls.
 //!
-//! A contact model is composed from small laws (`normal`, `damping`; the
-//! tangential, rolling and adhesion laws join here). The force loop is
-//! generic over the damping law and over whether the step control needs
-//! contact statistics, and the [`ContactModel`] picks the instance once per
-//! step, so a law that is off is not in the loop.
+//! A contact model is composed from small laws: `normal` (Hertz),
+//! `damping`, `tangential` (sliding friction), `rolling` and `adhesion`.
+//! The force loop is generic over the damping law, over whether the step
+//! control needs contact statistics, and over whether any law with history
+//! (tangential, rolling, adhesion) is on; the [`ContactModel`] picks the
+//! instance once per step. A case without those laws runs the loop of the
+//! paper's model, which stores no contact history and no rotation; within
+//! the full loop a law that is off is a branch never taken.
 
+pub mod adhesion;
 pub mod damping;
+pub mod history;
 pub mod normal;
 pub mod overlap;
+pub mod rolling;
+pub mod tangential;
 
-use crate::case::Case;
+use crate::case::{AdhesionLaw, Case, RollingLaw, TangentialLaw, WALL_MATERIAL};
 use crate::neighbors::NeighborList;
 use crate::particles::{Particles, Vec3};
 use crate::walls::{Domain, Wall};
 use damping::{NormalDamping, Undamped, Viscoelastic};
+use history::{Carried, ContactState, PairHistory};
 use rayon::prelude::*;
+
+/// A spring in series with a slider and in parallel with a dashpot: the
+/// coefficients of the tangential and EPSD rolling laws for one contact.
+#[derive(Debug, Clone, Copy)]
+pub struct SpringSlider {
+    /// Spring stiffness (N/m, or N m/rad for rolling).
+    pub stiffness: f64,
+    /// Dashpot coefficient (N s/m, or N m s/rad), acting while the contact sticks.
+    pub damping: f64,
+    /// Largest force (N) or torque (N m) the slider passes on.
+    pub limit: f64,
+}
+
+/// Surface coefficients of a material pair (or a material and the walls).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Surface {
+    /// Sliding friction coefficient mu_s.
+    pub friction: f64,
+    /// Rolling friction coefficient mu_r.
+    pub rolling_friction: f64,
+    /// Work of adhesion w, J/m^2.
+    pub work: f64,
+    /// Mindlin's k_t / k_n.
+    pub tangential_ratio: f64,
+}
 
 /// Pair coefficients by material pair.
 #[derive(Debug, Clone)]
@@ -31,6 +64,10 @@ pub struct PairTable {
     wall_modulus: Vec<f64>,
     /// Damping coefficient against a wall, per material.
     wall_alpha: Vec<f64>,
+    /// Surface coefficients of each material pair.
+    surface: Vec<Surface>,
+    /// Surface coefficients against the walls, per material.
+    wall_surface: Vec<Surface>,
 }
 
 impl PairTable {
@@ -49,7 +86,70 @@ impl PairTable {
             }
         }
         let wall_alpha = restitution.iter().map(|&e| damping::alpha_for_restitution(e)).collect();
-        PairTable { materials: n, modulus, alpha, wall_modulus: mats.iter().map(|m| m.modulus).collect(), wall_alpha }
+        // Mixing rules: geometric means of the coefficients (as LAMMPS's
+        // granular pair style mixes them), Mindlin's ratio of the mean
+        // Poisson ratio; a wall takes the material's own values.
+        let own = |m: &crate::case::MaterialSpec| Surface {
+            friction: m.friction,
+            rolling_friction: m.rolling_friction,
+            work: m.work_of_adhesion,
+            tangential_ratio: tangential::stiffness_ratio(m.poisson_ratio),
+        };
+        let mut surface = vec![Surface::default(); n * n];
+        for a in 0..n {
+            for b in 0..n {
+                let (x, y) = (own(&mats[a]), own(&mats[b]));
+                surface[a * n + b] = Surface {
+                    friction: (x.friction * y.friction).sqrt(),
+                    rolling_friction: (x.rolling_friction * y.rolling_friction).sqrt(),
+                    work: (x.work * y.work).sqrt(),
+                    tangential_ratio: tangential::stiffness_ratio(
+                        0.5 * (mats[a].poisson_ratio + mats[b].poisson_ratio),
+                    ),
+                };
+            }
+        }
+        let mut wall_surface: Vec<Surface> = mats.iter().map(own).collect();
+        for pair in &case.file.pair {
+            let index = |name: &str| mats.iter().position(|m| m.name == name);
+            let set = |s: &mut Surface| {
+                s.friction = pair.friction.unwrap_or(s.friction);
+                s.rolling_friction = pair.rolling_friction.unwrap_or(s.rolling_friction);
+                s.work = pair.work_of_adhesion.unwrap_or(s.work);
+            };
+            let [x, y] = &pair.materials;
+            match (index(x), index(y)) {
+                (Some(a), Some(b)) => {
+                    set(&mut surface[a * n + b]);
+                    surface[b * n + a] = surface[a * n + b];
+                }
+                (Some(a), None) | (None, Some(a)) if x == WALL_MATERIAL || y == WALL_MATERIAL => {
+                    set(&mut wall_surface[a])
+                }
+                _ => {}
+            }
+        }
+        PairTable {
+            materials: n,
+            modulus,
+            alpha,
+            wall_modulus: mats.iter().map(|m| m.modulus).collect(),
+            wall_alpha,
+            surface,
+            wall_surface,
+        }
+    }
+
+    /// Surface coefficients of materials `a`, `b`.
+    #[inline(always)]
+    pub fn surface(&self, a: u16, b: u16) -> Surface {
+        self.surface[a as usize * self.materials + b as usize]
+    }
+
+    /// Surface coefficients of material `a` against the walls.
+    #[inline(always)]
+    pub fn wall_surface(&self, a: u16) -> Surface {
+        self.wall_surface[a as usize]
     }
 
     /// Pair modulus of materials `a`, `b`, Pa.
@@ -121,14 +221,44 @@ impl ContactStats {
     }
 }
 
+/// The laws beyond Hertz and damping, as the case chose them.
+#[derive(Debug, Clone, Copy)]
+pub struct Laws {
+    /// Sliding friction law.
+    pub tangential: TangentialLaw,
+    /// Rolling resistance law.
+    pub rolling: RollingLaw,
+    /// Adhesion law.
+    pub adhesion: AdhesionLaw,
+    /// EPSD dashpot ratio eta_r.
+    pub rolling_damping: f64,
+}
+
+impl Laws {
+    /// Whether some law needs contact history (and the full force loop).
+    pub fn any(&self) -> bool {
+        self.tangential != TangentialLaw::Off || self.rolling != RollingLaw::Off || self.adhesion != AdhesionLaw::Off
+    }
+}
+
 /// The composed contact model of a case.
 #[derive(Debug, Clone)]
 pub struct ContactModel {
     /// Coefficients by material pair.
     pub table: PairTable,
     damping: DampingLaw,
+    /// Tangential, rolling and adhesion laws.
+    pub laws: Laws,
+    /// States of the listed pairs (empty without history laws).
+    history: PairHistory,
+    /// Force evaluations so far; contact states are stamped with it.
+    evaluation: u64,
+    /// How far beyond touching a made contact can hold (JKR), m.
+    reach: f64,
     /// The new forces are written here, then swapped with the particles'.
     next_force: Vec<Vec3>,
+    /// The new torques (rotating runs), swapped likewise.
+    next_torque: Vec<Vec3>,
     /// Per task of the force loop, the reactions it owes to other tasks'
     /// slots (kept to reuse their allocations).
     spills: Vec<Vec<Reaction>>,
@@ -141,22 +271,88 @@ enum DampingLaw {
 }
 
 impl ContactModel {
-    /// Composes the model of a case: damping only if a material asks for it.
-    pub fn new(case: &Case) -> ContactModel {
+    /// Composes the model of a case: damping only if a material asks for it;
+    /// `max_radius` (m) bounds the JKR separation distance.
+    pub fn new(case: &Case, max_radius: f64) -> ContactModel {
         let table = PairTable::new(case);
         let damping = if table.damped() { DampingLaw::Viscoelastic } else { DampingLaw::Undamped };
-        ContactModel { table, damping, next_force: Vec::new(), spills: Vec::new() }
+        let spec = &case.file.contact;
+        let laws = Laws {
+            tangential: spec.tangential,
+            rolling: spec.rolling,
+            adhesion: spec.adhesion,
+            rolling_damping: spec.rolling_damping,
+        };
+        let reach = if laws.adhesion == AdhesionLaw::Jkr {
+            let surfaces =
+                table.surface.iter().zip(&table.modulus).chain(table.wall_surface.iter().zip(&table.wall_modulus));
+            surfaces
+                .map(|(s, &e)| {
+                    -adhesion::Jkr { modulus: e, reduced_radius: max_radius, work: s.work }.separation_overlap()
+                })
+                .fold(0.0, f64::max)
+        } else {
+            0.0
+        };
+        ContactModel {
+            table,
+            damping,
+            laws,
+            history: PairHistory::default(),
+            evaluation: 0,
+            reach,
+            next_force: Vec::new(),
+            next_torque: Vec::new(),
+            spills: Vec::new(),
+        }
+    }
+
+    /// Whether contacts exert torques, so the particles must rotate.
+    pub fn rotates(&self) -> bool {
+        self.laws.any()
+    }
+
+    /// The largest distance (m) by which a made contact can outlast
+    /// touching (JKR's separation; 0 otherwise).
+    pub fn reach(&self) -> f64 {
+        self.reach
     }
 
     /// Human-readable list of the laws in use.
     pub fn describe(&self) -> String {
-        match self.damping {
-            DampingLaw::Undamped => "Hertz normal (undamped)".into(),
-            DampingLaw::Viscoelastic => "Hertz normal + Tsuji viscoelastic damping".into(),
+        let mut laws = vec![match self.damping {
+            DampingLaw::Undamped => "Hertz normal (undamped)",
+            DampingLaw::Viscoelastic => "Hertz normal + Tsuji viscoelastic damping",
+        }];
+        match self.laws.adhesion {
+            AdhesionLaw::Off => {}
+            AdhesionLaw::Dmt => laws.push("DMT adhesion"),
+            AdhesionLaw::Jkr => laws.push("JKR adhesion"),
         }
+        if self.laws.tangential == TangentialLaw::Mindlin {
+            laws.push("Mindlin tangential spring with Coulomb slip");
+        }
+        match self.laws.rolling {
+            RollingLaw::Off => {}
+            RollingLaw::ConstantTorque => laws.push("constant-torque rolling resistance"),
+            RollingLaw::Epsd => laws.push("EPSD rolling resistance"),
+        }
+        laws.join(" + ")
     }
 
-    /// Computes every particle's contact force into `particles.force`.
+    /// The contacts that touch now, keyed by particle ids, to be laid onto
+    /// the list after a rebuild ([`ContactModel::restore_history`]).
+    pub fn carry_history(&self, neighbors: &NeighborList, id: &[u32]) -> Option<Carried> {
+        self.laws.any().then(|| self.history.carry(neighbors, id, self.evaluation))
+    }
+
+    /// Lays carried contacts onto a rebuilt list whose slots hold `id`.
+    pub fn restore_history(&mut self, carried: Carried, neighbors: &NeighborList, id: &[u32], id_count: usize) {
+        self.history.restore(carried, neighbors, id, id_count);
+    }
+
+    /// Computes every particle's contact force into `particles.force` (and
+    /// torque into `particles.torque` in rotating runs).
     /// `time` (s) stamps first contacts. Given a `horizon` the loop also
     /// measures the closing times and impact measure that the adaptive step
     /// needs; `parallel` runs on the rayon pool.
@@ -169,6 +365,8 @@ impl ContactModel {
     /// particle seems to move at ~g dt against its support; a damping law fed
     /// that velocity would carry part of the weight, and the elastic contacts
     /// (the floor) would carry less than the weight by ~(damping rate) dt / 2.
+    /// Springs with history advance by the displacement of the drift just
+    /// taken (2 `half_step` long): the mean velocity over it.
     #[allow(clippy::too_many_arguments)]
     pub fn compute(
         &mut self,
@@ -183,20 +381,53 @@ impl ContactModel {
     ) -> ContactStats {
         let track_gaps = horizon.is_some();
         let horizon = horizon.unwrap_or(Horizon { gravity: 0.0, time: 0.0 });
-        let kernel = match (self.damping, track_gaps) {
-            (DampingLaw::Undamped, false) => forces::<Undamped, false>,
-            (DampingLaw::Undamped, true) => forces::<Undamped, true>,
-            (DampingLaw::Viscoelastic, false) => forces::<Viscoelastic, false>,
-            (DampingLaw::Viscoelastic, true) => forces::<Viscoelastic, true>,
+        let full = self.laws.any();
+        let kernel = match (self.damping, track_gaps, full) {
+            (DampingLaw::Undamped, false, false) => forces::<Undamped, false, false>,
+            (DampingLaw::Undamped, true, false) => forces::<Undamped, true, false>,
+            (DampingLaw::Viscoelastic, false, false) => forces::<Viscoelastic, false, false>,
+            (DampingLaw::Viscoelastic, true, false) => forces::<Viscoelastic, true, false>,
+            (DampingLaw::Undamped, false, true) => forces::<Undamped, false, true>,
+            (DampingLaw::Undamped, true, true) => forces::<Undamped, true, true>,
+            (DampingLaw::Viscoelastic, false, true) => forces::<Viscoelastic, false, true>,
+            (DampingLaw::Viscoelastic, true, true) => forces::<Viscoelastic, true, true>,
         };
+        self.evaluation += 1;
+        if full && self.history.states.len() != neighbors.pair_count() {
+            // First evaluation: no contact has history yet.
+            self.history.states = vec![ContactState::default(); neighbors.pair_count()];
+        }
         let mut next = std::mem::take(&mut self.next_force);
         next.resize(particles.len(), Vec3::zeros());
-        let step = Step { time, half_step, gravity, horizon, parallel };
-        let stats = kernel(&self.table, particles, &mut next, &mut self.spills, neighbors, domain, step);
+        let mut next_torque = std::mem::take(&mut self.next_torque);
+        next_torque.resize(if full { particles.len() } else { 0 }, Vec3::zeros());
+        let step = Step {
+            time,
+            half_step,
+            gravity,
+            horizon,
+            parallel,
+            laws: self.laws,
+            evaluation: self.evaluation,
+            reach: self.reach,
+        };
+        let out = Out { force: &mut next, torque: &mut next_torque, pairs: &mut self.history.states };
+        let stats = kernel(&self.table, particles, out, &mut self.spills, neighbors, domain, step);
         std::mem::swap(&mut particles.force, &mut next);
         self.next_force = next;
+        if full {
+            std::mem::swap(&mut particles.torque, &mut next_torque);
+        }
+        self.next_torque = next_torque;
         stats
     }
+}
+
+/// Where the force loop writes.
+struct Out<'a> {
+    force: &'a mut [Vec3],
+    torque: &'a mut [Vec3],
+    pairs: &'a mut [ContactState],
 }
 
 /// One touching contact, seen from particle `i`.
@@ -219,6 +450,36 @@ struct Touch {
     smaller_diameter: f64,
 }
 
+/// What a contact of the full loop needs besides [`Touch`] (whose
+/// `relative_velocity` is the predicted one, for the dashpots).
+struct Rough {
+    /// Mean relative velocity over the last drift (`i` less the other), m/s.
+    drift_velocity: Vec3,
+    /// Angular velocities of `i` and of the other body (zero for a wall), rad/s.
+    spin: [Vec3; 2],
+    /// The same after the coming half kick, for the dashpots, rad/s.
+    spin_predicted: [Vec3; 2],
+    /// Distances from the centres of `i` and of the other body to the
+    /// contact point, m.
+    lever: [f64; 2],
+    /// Rolling inertia I_r = 1 / (1 / (I_i + m_i r_i^2) + ...), kg m^2.
+    rolling_inertia: f64,
+    /// Surface coefficients of the pair.
+    surface: Surface,
+    /// Whether the contact touched at the previous evaluation.
+    continuing: bool,
+}
+
+/// Force and torques of one contact of the full loop.
+struct Exchange {
+    /// Force on `i`, N.
+    force: Vec3,
+    /// Torque on `i` and on the other body, N m.
+    torque: [Vec3; 2],
+    /// Approach speed, m/s (positive when closing).
+    approach: f64,
+}
+
 /// Force on `i` from one contact, which counts as `sides` touching entries
 /// (2 for a pair, seen from both particles; 1 for a wall); records the
 /// contact in `stats` (the impact measure only for the adaptive step).
@@ -237,18 +498,129 @@ fn contact_force<D: NormalDamping, const ADAPTIVE: bool>(
     if D::ACTIVE {
         magnitude = (magnitude + D::force(c.alpha, k, 1.0 / c.inv_reduced_mass, sqrt_h, approach)).max(0.0);
     }
+    record::<ADAPTIVE>(c, k, sqrt_h, approach, sides, i, stats);
+    (c.unit * magnitude, approach)
+}
+
+/// Records a touching contact in `stats`.
+#[inline(always)]
+fn record<const ADAPTIVE: bool>(
+    c: &Touch,
+    k: f64,
+    sqrt_h: f64,
+    approach: f64,
+    sides: usize,
+    i: usize,
+    stats: &mut ContactStats,
+) {
+    let h = c.overlap.max(0.0);
     stats.touching += sides;
-    stats.overlap_sum += sides as f64 * c.overlap;
+    stats.overlap_sum += sides as f64 * h;
     if ADAPTIVE {
         let k_over_m = k * c.inv_reduced_mass;
-        let v_eff2 = approach * approach + 0.8 * k_over_m * c.overlap * c.overlap * sqrt_h;
+        let v_eff2 = approach * approach + 0.8 * k_over_m * h * h * sqrt_h;
         let k_over_m2 = k_over_m * k_over_m;
         stats.impact_measure = stats.impact_measure.max(k_over_m2 * k_over_m2 * v_eff2);
     }
-    if c.overlap > stats.max_overlap.0 * c.smaller_diameter {
-        stats.max_overlap = (c.overlap / c.smaller_diameter, i);
+    if h > stats.max_overlap.0 * c.smaller_diameter {
+        stats.max_overlap = (h / c.smaller_diameter, i);
     }
-    (c.unit * magnitude, approach)
+}
+
+/// The contact of the full loop, if the bodies are in contact: the normal
+/// law with adhesion, damping, the tangential spring and rolling
+/// resistance, updating the contact's `state`.
+#[inline(always)]
+fn rough_contact<D: NormalDamping, const ADAPTIVE: bool>(
+    c: &Touch,
+    r: &Rough,
+    state: &mut ContactState,
+    step: &Step<'_>,
+    sides: usize,
+    i: usize,
+    stats: &mut ContactStats,
+) -> Option<Exchange> {
+    let h = c.overlap;
+    let (surface, radius) = (r.surface, c.reduced_radius);
+    // Elastic normal force (with adhesion), contact radius and pull-off.
+    let (elastic, contact_radius, pull_off) = match step.laws.adhesion {
+        AdhesionLaw::Off | AdhesionLaw::Dmt if h <= 0.0 => return None,
+        AdhesionLaw::Off => {
+            (normal::force(normal::stiffness(c.modulus, radius), h, h.sqrt()), (radius * h).sqrt(), 0.0)
+        }
+        AdhesionLaw::Dmt => {
+            let pull = adhesion::dmt_pull_off(surface.work, radius);
+            (normal::force(normal::stiffness(c.modulus, radius), h, h.sqrt()) - pull, (radius * h).sqrt(), pull)
+        }
+        AdhesionLaw::Jkr => {
+            let jkr = adhesion::Jkr { modulus: c.modulus, reduced_radius: radius, work: surface.work };
+            if !(h > 0.0 || (r.continuing && h > jkr.separation_overlap())) {
+                return None;
+            }
+            let a = jkr.contact_radius(h);
+            (jkr.force(a), a, adhesion::jkr_pull_off(surface.work, radius))
+        }
+    };
+    if !r.continuing {
+        *state = ContactState::default();
+    }
+    state.seen = step.evaluation;
+    let k = normal::stiffness(c.modulus, radius);
+    let sqrt_h = h.max(0.0).sqrt();
+    let approach = -c.relative_velocity.dot(&c.unit);
+    let reduced_mass = 1.0 / c.inv_reduced_mass;
+    let mut normal_force = elastic;
+    if D::ACTIVE && h > 0.0 {
+        normal_force += D::force(c.alpha, k, reduced_mass, sqrt_h, approach);
+    }
+    let load = if step.laws.adhesion == AdhesionLaw::Off {
+        normal_force = normal_force.max(0.0);
+        normal_force
+    } else {
+        (elastic + 2.0 * pull_off).abs()
+    };
+    record::<ADAPTIVE>(c, k, sqrt_h, approach, sides, i, stats);
+    let n = c.unit;
+    let normal_stiffness = 1.5 * c.modulus * contact_radius;
+    if ADAPTIVE && step.laws.adhesion == AdhesionLaw::Jkr {
+        let linear = normal::linear_measure(normal_stiffness, c.inv_reduced_mass);
+        stats.impact_measure = stats.impact_measure.max(linear);
+    }
+    let dt = 2.0 * step.half_step;
+    let mut force = n * normal_force;
+    let mut torque = [Vec3::zeros(); 2];
+    if step.laws.tangential == TangentialLaw::Mindlin {
+        let stiffness = surface.tangential_ratio * normal_stiffness;
+        let damping = if D::ACTIVE { c.alpha * (reduced_mass * stiffness).sqrt() } else { 0.0 };
+        let at_contact = |v: &Vec3, spin: &[Vec3; 2]| {
+            let v = v - (spin[0] * r.lever[0] + spin[1] * r.lever[1]).cross(&n);
+            v - n * n.dot(&v)
+        };
+        let slip = at_contact(&r.drift_velocity, &r.spin);
+        let damped = at_contact(&c.relative_velocity, &r.spin_predicted);
+        let law = SpringSlider { stiffness, damping, limit: surface.friction * load };
+        let tangential = tangential::force(&mut state.spring, &n, &slip, &damped, dt, &law);
+        force += tangential;
+        let arm = n.cross(&tangential);
+        torque = [-arm * r.lever[0], -arm * r.lever[1]];
+    }
+    if step.laws.rolling != RollingLaw::Off {
+        let rolling_velocity = rolling::rolling_part(&(r.spin[0] - r.spin[1]), &n);
+        let limit = surface.rolling_friction * radius * load;
+        let resisting = match step.laws.rolling {
+            RollingLaw::Epsd => {
+                let stiffness = rolling::epsd_stiffness(normal_stiffness, surface.rolling_friction, radius);
+                let damping = 2.0 * step.laws.rolling_damping * (r.rolling_inertia * stiffness).sqrt();
+                let damped = rolling::rolling_part(&(r.spin_predicted[0] - r.spin_predicted[1]), &n);
+                let law = SpringSlider { stiffness, damping, limit };
+                rolling::epsd(&mut state.rolling, &n, &rolling_velocity, &damped, dt, &law)
+            }
+            _ => rolling::constant_torque(&rolling_velocity, limit),
+        };
+        torque[0] += resisting;
+        torque[1] -= resisting;
+    }
+    Some(Exchange { force, torque, approach })
 }
 
 /// Stamps a first contact time on a particle that had none: the contact
@@ -257,7 +629,7 @@ fn contact_force<D: NormalDamping, const ADAPTIVE: bool>(
 #[inline(always)]
 fn stamp_first_contact(first: &mut f64, time: f64, overlap: f64, approach: f64) {
     if first.is_nan() {
-        *first = time - if approach > 0.0 { overlap / approach } else { 0.0 };
+        *first = time - if approach > 0.0 { overlap.max(0.0) / approach } else { 0.0 };
     }
 }
 
@@ -274,6 +646,12 @@ struct Step<'a> {
     horizon: Horizon,
     /// Whether to run on the rayon pool.
     parallel: bool,
+    /// The laws beyond Hertz.
+    laws: Laws,
+    /// This force evaluation's stamp.
+    evaluation: u64,
+    /// JKR reach beyond touching, m.
+    reach: f64,
 }
 
 /// The minimum-image separation of [`Domain::separation`] with the periodic
@@ -311,13 +689,14 @@ impl MinImage {
     }
 }
 
-/// A reaction that a task owes to a slot outside its span: the force on the
-/// pair's earlier particle (the later one takes minus it) and the time the
-/// contact began, should the later particle have no first contact yet.
+/// A reaction that a task owes to a slot outside its span: the force and
+/// torque on the pair's later particle and the time the contact began,
+/// should the later particle have no first contact yet.
 #[derive(Debug, Clone, Copy)]
 struct Reaction {
     slot: u32,
     force: Vec3,
+    torque: Vec3,
     began: f64,
 }
 
@@ -325,12 +704,18 @@ struct Reaction {
 /// slots one task computes. Each pair is computed once, from its earlier
 /// slot, and its reaction goes straight to the later slot when that is in the
 /// span, else to `spill`, which is applied once all tasks are done: so tasks
-/// never write the same slot.
+/// never write the same slot. The full loop also owns the span's torques,
+/// the states of its pairs (from pair `pair_start` on) and of its wall
+/// contacts.
 struct Span<'a> {
     start: usize,
     force: &'a mut [Vec3],
     first_contact: &'a mut [f64],
     spill: &'a mut Vec<Reaction>,
+    torque: &'a mut [Vec3],
+    pair_start: usize,
+    pairs: &'a mut [ContactState],
+    walls: &'a mut [ContactState],
 }
 
 /// Everything the force loop reads.
@@ -344,10 +729,16 @@ struct Loop<'a> {
     velocity: &'a [Vec3],
     speed: &'a [f64],
     radius: &'a [f64],
+    mass: &'a [f64],
     inv_mass: &'a [f64],
     material: &'a [u16],
     relaxation_time: &'a [f64],
     force: &'a [Vec3],
+    /// Rotating runs: angular velocities (rad/s), 1 / moments of inertia,
+    /// and the previous torques (N m).
+    spin: &'a [Vec3],
+    inv_inertia: &'a [f64],
+    torque: &'a [Vec3],
     step: Step<'a>,
     /// dt^2 / 12 = half^2 / 3: the rest velocity is -g dt^2 / (12 tau).
     rest_factor: f64,
@@ -366,24 +757,50 @@ impl Loop<'_> {
         }
     }
 
+    /// Mean velocity of slot `k` over the last drift: its end velocity less
+    /// what gravity added in the second half (exact without drag; with drag
+    /// the rest-velocity term keeps a resting particle at zero).
+    #[inline(always)]
+    fn drift_velocity(&self, k: usize) -> Vec3 {
+        let g = self.step.gravity[self.material[k] as usize];
+        self.velocity[k] - g * (self.step.half_step - self.rest_factor / self.relaxation_time[k])
+    }
+
+    /// Angular velocity of slot `k` after the coming half kick, rad/s.
+    #[inline(always)]
+    fn spin_predicted(&self, k: usize) -> Vec3 {
+        self.spin[k] + self.torque[k] * (self.inv_inertia[k] * self.step.half_step)
+    }
+
+    /// I + m r^2 of slot `k` (infinite for a fixed particle), kg m^2.
+    #[inline(always)]
+    fn rolling_moment(&self, k: usize) -> f64 {
+        if self.inv_inertia[k] == 0.0 {
+            f64::INFINITY
+        } else {
+            1.0 / self.inv_inertia[k] + self.mass[k] * self.radius[k] * self.radius[k]
+        }
+    }
+
     /// Forces of the span's slots and their reactions. The screen of the
     /// listed pairs is the hot loop; touching pairs, gaps and walls are rare
     /// next to it and kept out of line so that it stays in registers.
-    fn run<D: NormalDamping, const TRACK_GAPS: bool>(&self, span: Span<'_>) -> ContactStats {
+    fn run<D: NormalDamping, const TRACK_GAPS: bool, const FULL: bool>(&self, span: Span<'_>) -> ContactStats {
         span.force.fill(Vec3::zeros());
+        span.torque.fill(Vec3::zeros());
         span.spill.clear();
         let mut stats = ContactStats::none();
         let mut span = span;
         for k in 0..span.force.len() {
             let i = span.start + k;
             let mut f = if self.neighbors.wraps(i) {
-                self.pairs_of::<D, TRACK_GAPS, true>(&mut span, i, &mut stats)
+                self.pairs_of::<D, TRACK_GAPS, FULL, true>(&mut span, i, &mut stats)
             } else {
-                self.pairs_of::<D, TRACK_GAPS, false>(&mut span, i, &mut stats)
+                self.pairs_of::<D, TRACK_GAPS, FULL, false>(&mut span, i, &mut stats)
             };
             let near_walls = self.neighbors.walls_of(i);
             if near_walls != 0 {
-                f += self.on_walls::<D, TRACK_GAPS>(i, near_walls, &mut span.first_contact[k], &mut stats);
+                f += self.on_walls::<D, TRACK_GAPS, FULL>(&mut span, i, near_walls, &mut stats);
             }
             // The earlier slots' reactions on i are already in.
             span.force[k] += f;
@@ -395,7 +812,7 @@ impl Loop<'_> {
     /// if some are nearest through a periodic face (most particles are not
     /// near one and skip the minimum image).
     #[inline(always)]
-    fn pairs_of<D: NormalDamping, const TRACK_GAPS: bool, const WRAP: bool>(
+    fn pairs_of<D: NormalDamping, const TRACK_GAPS: bool, const FULL: bool, const WRAP: bool>(
         &self,
         span: &mut Span<'_>,
         i: usize,
@@ -403,18 +820,44 @@ impl Loop<'_> {
     ) -> Vec3 {
         let (xi, ri) = (self.position[i], self.radius[i]);
         let mut f = Vec3::zeros();
-        for &j in self.neighbors.later_of(i) {
+        let first_pair = if FULL { self.neighbors.pair_start(i) } else { 0 };
+        for (k, &j) in self.neighbors.later_of(i).iter().enumerate() {
             let j = j as usize;
             let n = if WRAP { self.image.separation(&xi, &self.position[j]) } else { xi - self.position[j] };
             let rsum = ri + self.radius[j];
             let dist2 = n.norm_squared();
-            if dist2 < rsum * rsum {
-                f += self.pair::<D, TRACK_GAPS>(span, i, j, &n, rsum, dist2, stats);
+            let cut = if FULL { rsum + self.step.reach } else { rsum };
+            if dist2 < cut * cut {
+                f += if FULL {
+                    self.rough_pair::<D, TRACK_GAPS>(span, i, j, first_pair + k, &n, rsum, dist2, stats)
+                } else {
+                    self.pair::<D, TRACK_GAPS>(span, i, j, &n, rsum, dist2, stats)
+                };
             } else if TRACK_GAPS {
                 self.gap::<D>(i, j, rsum, dist2, stats);
             }
         }
         f
+    }
+
+    /// Adds the reaction (`force`, `torque`) on the later slot `j`: at once
+    /// when it is in the span, else as a spill.
+    #[inline(always)]
+    fn react(&self, span: &mut Span<'_>, j: usize, force: Vec3, torque: Vec3, h: f64, approach: f64) {
+        let time = self.step.time;
+        // j > i >= start, so j is in the span unless it lies beyond.
+        let local = j - span.start;
+        if local < span.force.len() {
+            span.force[local] -= force;
+            if !span.torque.is_empty() {
+                span.torque[local] += torque;
+            }
+            stamp_first_contact(&mut span.first_contact[local], time, h, approach);
+        } else {
+            let mut began = f64::NAN;
+            stamp_first_contact(&mut began, time, h, approach);
+            span.spill.push(Reaction { slot: j as u32, force, torque, began });
+        }
     }
 
     /// Force on `i` from the later slot `j` at separation `n` (m), whose
@@ -435,8 +878,18 @@ impl Loop<'_> {
         if h <= 0.0 {
             return Vec3::zeros();
         }
+        let touch = self.pair_touch::<D>(i, j, n, h, dist, rsum);
+        let (fij, approach) = contact_force::<D, TRACK_GAPS>(&touch, 2, i, stats);
+        stamp_first_contact(&mut span.first_contact[i - span.start], self.step.time, h, approach);
+        self.react(span, j, fij, Vec3::zeros(), h, approach);
+        fij
+    }
+
+    /// The [`Touch`] of the pair `i`, `j` at overlap `h` and distance `dist` (m).
+    #[inline(always)]
+    fn pair_touch<D: NormalDamping>(&self, i: usize, j: usize, n: &Vec3, h: f64, dist: f64, rsum: f64) -> Touch {
         let (ri, rj, mi, mj) = (self.radius[i], self.radius[j], self.material[i], self.material[j]);
-        let touch = Touch {
+        Touch {
             overlap: h,
             unit: n / dist,
             relative_velocity: self.predicted::<D>(i) - self.predicted::<D>(j),
@@ -445,21 +898,48 @@ impl Loop<'_> {
             modulus: self.table.modulus(mi, mj),
             alpha: self.table.alpha[mi as usize * self.table.materials + mj as usize],
             smaller_diameter: 2.0 * ri.min(rj),
-        };
-        let (fij, approach) = contact_force::<D, TRACK_GAPS>(&touch, 2, i, stats);
-        let time = self.step.time;
-        stamp_first_contact(&mut span.first_contact[i - span.start], time, h, approach);
-        // j > i >= start, so j is in the span unless it lies beyond.
-        let local = j - span.start;
-        if local < span.force.len() {
-            span.force[local] -= fij;
-            stamp_first_contact(&mut span.first_contact[local], time, h, approach);
-        } else {
-            let mut began = f64::NAN;
-            stamp_first_contact(&mut began, time, h, approach);
-            span.spill.push(Reaction { slot: j as u32, force: fij, began });
         }
-        fij
+    }
+
+    /// The full loop's pair `i`, `j` (pair index `index`), near or in
+    /// contact, with its reaction on `j`.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(never)]
+    fn rough_pair<D: NormalDamping, const TRACK_GAPS: bool>(
+        &self,
+        span: &mut Span<'_>,
+        i: usize,
+        j: usize,
+        index: usize,
+        n: &Vec3,
+        rsum: f64,
+        dist2: f64,
+        stats: &mut ContactStats,
+    ) -> Vec3 {
+        let (h, dist) = overlap::pair_overlap(n, &(self.position_low[i] - self.position_low[j]), rsum, dist2);
+        let touch = self.pair_touch::<D>(i, j, n, h, dist, rsum);
+        let state = &mut span.pairs[index - span.pair_start];
+        let lever = [self.radius[i] - 0.5 * h, self.radius[j] - 0.5 * h];
+        let rough = Rough {
+            drift_velocity: self.drift_velocity(i) - self.drift_velocity(j),
+            spin: [self.spin[i], self.spin[j]],
+            spin_predicted: [self.spin_predicted(i), self.spin_predicted(j)],
+            lever,
+            rolling_inertia: 1.0 / (1.0 / self.rolling_moment(i) + 1.0 / self.rolling_moment(j)),
+            surface: self.table.surface(self.material[i], self.material[j]),
+            continuing: state.seen + 1 == self.step.evaluation,
+        };
+        let Some(exchange) = rough_contact::<D, TRACK_GAPS>(&touch, &rough, state, &self.step, 2, i, stats) else {
+            if TRACK_GAPS && h < 0.0 {
+                self.gap::<D>(i, j, rsum, dist2, stats);
+            }
+            return Vec3::zeros();
+        };
+        let k = i - span.start;
+        stamp_first_contact(&mut span.first_contact[k], self.step.time, h, exchange.approach);
+        span.torque[k] += exchange.torque[0];
+        self.react(span, j, exchange.force, exchange.torque[1], h, exchange.approach);
+        exchange.force
     }
 
     /// Times the closing of the gap between `i` and `j`, whose centres are
@@ -484,21 +964,23 @@ impl Loop<'_> {
 
     /// Force on `i` from the walls in the mask `near` (bit w: wall w).
     #[inline(never)]
-    fn on_walls<D: NormalDamping, const TRACK_GAPS: bool>(
+    fn on_walls<D: NormalDamping, const TRACK_GAPS: bool, const FULL: bool>(
         &self,
+        span: &mut Span<'_>,
         i: usize,
         near: u8,
-        first: &mut f64,
         stats: &mut ContactStats,
     ) -> Vec3 {
         let (xi, ri) = (self.position[i], self.radius[i]);
+        let k = i - span.start;
         let mut f = Vec3::zeros();
         let mut near = near;
         while near != 0 {
-            let wall = &self.walls[near.trailing_zeros() as usize];
+            let w = near.trailing_zeros() as usize;
+            let wall = &self.walls[w];
             near &= near - 1;
             let gap = -overlap::wall_overlap(wall.distance(&xi), self.position_low[i][wall.axis] * wall.inward, ri);
-            if gap >= 0.0 {
+            if gap >= if FULL { self.step.reach } else { 0.0 } {
                 if TRACK_GAPS {
                     let t = closing_time(gap, self.speed[i], 0.5 * self.step.horizon.gravity);
                     stats.min_closing_time = stats.min_closing_time.min(t);
@@ -518,18 +1000,45 @@ impl Loop<'_> {
                 alpha: self.table.wall_alpha[mi as usize],
                 smaller_diameter: 2.0 * ri,
             };
-            let (fw, approach) = contact_force::<D, TRACK_GAPS>(&touch, 1, i, stats);
+            let (fw, approach) = if FULL {
+                let state = &mut span.walls[k * self.walls.len() + w];
+                let rough = Rough {
+                    drift_velocity: self.drift_velocity(i),
+                    spin: [self.spin[i], Vec3::zeros()],
+                    spin_predicted: [self.spin_predicted(i), Vec3::zeros()],
+                    // The contact point lies on the wall plane.
+                    lever: [ri + gap, 0.0],
+                    rolling_inertia: self.rolling_moment(i),
+                    surface: self.table.wall_surface(mi),
+                    continuing: state.seen + 1 == self.step.evaluation,
+                };
+                match rough_contact::<D, TRACK_GAPS>(&touch, &rough, state, &self.step, 1, i, stats) {
+                    Some(exchange) => {
+                        span.torque[k] += exchange.torque[0];
+                        (exchange.force, exchange.approach)
+                    }
+                    None => {
+                        if TRACK_GAPS && gap > 0.0 {
+                            let t = closing_time(gap, self.speed[i], 0.5 * self.step.horizon.gravity);
+                            stats.min_closing_time = stats.min_closing_time.min(t);
+                        }
+                        continue;
+                    }
+                }
+            } else {
+                contact_force::<D, TRACK_GAPS>(&touch, 1, i, stats)
+            };
             f += fw;
-            stamp_first_contact(first, self.step.time, -gap, approach);
+            stamp_first_contact(&mut span.first_contact[k], self.step.time, -gap, approach);
         }
         f
     }
 }
 
-fn forces<D: NormalDamping, const TRACK_GAPS: bool>(
+fn forces<D: NormalDamping, const TRACK_GAPS: bool, const FULL: bool>(
     table: &PairTable,
     p: &mut Particles,
-    out: &mut [Vec3],
+    out: Out<'_>,
     spills: &mut Vec<Vec<Reaction>>,
     neighbors: &NeighborList,
     domain: &Domain,
@@ -541,11 +1050,16 @@ fn forces<D: NormalDamping, const TRACK_GAPS: bool>(
         velocity,
         speed,
         radius,
+        mass,
         inv_mass,
         material,
         relaxation_time,
         force,
         first_contact,
+        angular_velocity,
+        inv_inertia,
+        torque,
+        wall_contacts,
         ..
     } = p;
     let run = Loop {
@@ -558,34 +1072,79 @@ fn forces<D: NormalDamping, const TRACK_GAPS: bool>(
         velocity,
         speed,
         radius,
+        mass,
         inv_mass,
         material,
         relaxation_time,
         force,
+        spin: angular_velocity,
+        inv_inertia,
+        torque,
         step,
         rest_factor: step.half_step * step.half_step / 3.0,
     };
+    let walls = domain.walls.len();
+    let Out { force: out, torque: out_torque, pairs } = out;
     let stats = if step.parallel {
         let n = out.len();
         let tasks = n.div_ceil(CHUNK).max(1);
         spills.resize_with(tasks, Vec::new);
         let mut spans = Vec::with_capacity(tasks);
         let (mut rest_f, mut rest_t, mut rest_s) = (&mut *out, &mut first_contact[..], &mut spills[..]);
+        let (mut rest_q, mut rest_p, mut rest_w) = (&mut *out_torque, &mut *pairs, &mut wall_contacts[..]);
         for t in 0..tasks {
             let len = CHUNK.min(rest_f.len());
             let (f, rf) = std::mem::take(&mut rest_f).split_at_mut(len);
             let (c, rt) = std::mem::take(&mut rest_t).split_at_mut(len);
             let (s, rs) = std::mem::take(&mut rest_s).split_first_mut().expect("one spill per task");
-            spans.push(Span { start: t * CHUNK, force: f, first_contact: c, spill: s });
+            let start = t * CHUNK;
+            let (q, rq, pr, rp, w, rw);
+            if FULL {
+                (q, rq) = std::mem::take(&mut rest_q).split_at_mut(len);
+                let pair_len = neighbors.pair_start(start + len) - neighbors.pair_start(start);
+                (pr, rp) = std::mem::take(&mut rest_p).split_at_mut(pair_len);
+                (w, rw) = std::mem::take(&mut rest_w).split_at_mut(len * walls);
+            } else {
+                (q, rq, pr, rp, w, rw) = (&mut [][..], &mut [][..], &mut [][..], &mut [][..], &mut [][..], &mut [][..]);
+            }
+            spans.push(Span {
+                start,
+                force: f,
+                first_contact: c,
+                spill: s,
+                torque: q,
+                pair_start: neighbors.pair_start(start),
+                pairs: pr,
+                walls: w,
+            });
             (rest_f, rest_t, rest_s) = (rf, rt, rs);
+            if FULL {
+                (rest_q, rest_p, rest_w) = (rq, rp, rw);
+            }
         }
-        spans.into_par_iter().map(|span| run.run::<D, TRACK_GAPS>(span)).reduce(ContactStats::none, ContactStats::merge)
+        spans
+            .into_par_iter()
+            .map(|span| run.run::<D, TRACK_GAPS, FULL>(span))
+            .reduce(ContactStats::none, ContactStats::merge)
     } else {
         spills.resize_with(1, Vec::new);
-        run.run::<D, TRACK_GAPS>(Span { start: 0, force: out, first_contact, spill: &mut spills[0] })
+        let span = Span {
+            start: 0,
+            force: out,
+            first_contact,
+            spill: &mut spills[0],
+            torque: out_torque,
+            pair_start: 0,
+            pairs,
+            walls: wall_contacts,
+        };
+        run.run::<D, TRACK_GAPS, FULL>(span)
     };
     for r in spills.iter().flatten() {
         out[r.slot as usize] -= r.force;
+        if FULL {
+            out_torque[r.slot as usize] += r.torque;
+        }
         if first_contact[r.slot as usize].is_nan() {
             first_contact[r.slot as usize] = r.began;
         }
@@ -608,6 +1167,11 @@ pub struct Horizon {
 /// drag (accel = g for a pair, g / 2 for a wall). Cancellation-free root.
 #[inline(always)]
 pub fn closing_time(gap: f64, speed: f64, accel: f64) -> f64 {
+    if gap <= 0.0 {
+        // Touching already (a body placed on another at rest would
+        // otherwise give 0 / 0).
+        return 0.0;
+    }
     let root = (speed * speed + 4.0 * accel * gap).sqrt();
     if speed + root > 0.0 { 2.0 * gap / (speed + root) } else { f64::INFINITY }
 }

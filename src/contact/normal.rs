@@ -50,6 +50,15 @@ pub fn measure_time_factor() -> f64 {
     COLLISION_TIME_FACTOR * 1.25f64.powf(0.4)
 }
 
+/// The squared impact measure q^2 whose collision time equals the half
+/// period pi sqrt(m* / k) of a linear spring of stiffness `stiffness` (N/m)
+/// between bodies of reduced mass 1 / `inv_reduced_mass` (kg): how the step
+/// control sees a contact whose stiffness is not Hertz's at its overlap
+/// (a JKR contact is stiff already at zero overlap).
+pub fn linear_measure(stiffness: f64, inv_reduced_mass: f64) -> f64 {
+    (measure_time_factor() / std::f64::consts::PI).powi(10) * (stiffness * inv_reduced_mass).powi(5)
+}
+
 /// Collision time (s) from the impact measure q = (K/m*)^2 v (t_c is a
 /// decreasing function of q alone).
 pub fn collision_time_from_measure(q: f64) -> f64 {
@@ -72,6 +81,14 @@ mod tests {
             sum += 2.0 * s / (1.0 - x.powf(2.5)).sqrt() / n as f64;
         }
         assert!((2.0 * sum - COLLISION_TIME_FACTOR).abs() < 1e-4, "{}", 2.0 * sum);
+    }
+
+    /// A linear spring's measure maps back to its half period.
+    #[test]
+    fn linear_measure_gives_the_half_period() {
+        let (k, inv_m): (f64, f64) = (30.0, 6.0e9);
+        let t = collision_time_from_measure(linear_measure(k, inv_m).sqrt());
+        assert!((t / (std::f64::consts::PI / (k * inv_m).sqrt()) - 1.0).abs() < 1e-12);
     }
 
     #[test]

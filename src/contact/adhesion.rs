@@ -1,0 +1,173 @@
+//! Adhesion: the normal force of touching surfaces with work of adhesion w
+//! (J/m^2; w = 2 gamma for like surfaces of surface energy gamma).
+//!
+//! - DMT (Derjaguin, Muller & Toporov, J. Colloid Interface Sci. 53, 1975,
+//!   314-326): the Hertz force less a constant pull 2 pi w R* while the
+//!   bodies overlap; the pull-off force is 2 pi w R*.
+//! - JKR (Johnson, Kendall & Roberts, Proc. R. Soc. A 324, 1971, 301-313):
+//!   with E* = 3E/4 (the paper's modulus E), contact radius a and overlap
+//!   delta = a^2 / R* - sqrt(2 pi w a / E*), the force is
+//!   F = 4 E* a^3 / (3 R*) - sqrt(8 pi w E* a^3). The pull-off force is
+//!   3/2 pi w R*; a contact, once made at delta = 0, holds down to the
+//!   negative overlap delta_c = -a0^2 / (2 6^(1/3) R*), a0^3 = 9 pi w R*^2 / (2 E*).
+//!   LAMMPS's `jkr` normal law is the same model.
+//!
+//! The Coulomb and rolling limits then use |F_ne + 2 F_pulloff|, the
+//! adhesion-corrected load (Thornton 1991; LAMMPS `pair granular`).
+
+use std::f64::consts::PI;
+
+/// DMT pull-off force 2 pi w R* (N).
+pub fn dmt_pull_off(work: f64, reduced_radius: f64) -> f64 {
+    2.0 * PI * work * reduced_radius
+}
+
+/// JKR pull-off force 3/2 pi w R* (N).
+pub fn jkr_pull_off(work: f64, reduced_radius: f64) -> f64 {
+    1.5 * PI * work * reduced_radius
+}
+
+/// The JKR contact of a pair: modulus `modulus` (the paper's E, Pa), R*
+/// (m) and w (J/m^2).
+#[derive(Debug, Clone, Copy)]
+pub struct Jkr {
+    /// E = 4/3 E*, Pa.
+    pub modulus: f64,
+    /// R*, m.
+    pub reduced_radius: f64,
+    /// w, J/m^2.
+    pub work: f64,
+}
+
+impl Jkr {
+    /// sqrt(2 pi w / E*), m^(1/2).
+    fn c(&self) -> f64 {
+        (8.0 * PI * self.work / (3.0 * self.modulus)).sqrt()
+    }
+
+    /// Overlap (m) at contact radius `a` (m).
+    pub fn overlap(&self, a: f64) -> f64 {
+        a * a / self.reduced_radius - self.c() * a.sqrt()
+    }
+
+    /// Contact radius (m) at overlap `h` (m) on the stable branch (h above
+    /// the separation overlap): Newton on s^4 / R - c s - h = 0, s = sqrt(a),
+    /// from a start above the root, where the convex function makes every
+    /// iterate fall monotonically onto it.
+    pub fn contact_radius(&self, h: f64) -> f64 {
+        let (r, c) = (self.reduced_radius, self.c());
+        let mut s = (2.0 * r * h.abs()).sqrt().sqrt() + (2.0 * r * c).cbrt();
+        for _ in 0..60 {
+            let s3 = s * s * s;
+            let f = s3 * s / r - c * s - h;
+            let slope = 4.0 * s3 / r - c;
+            let step = f / slope;
+            s -= step;
+            if step.abs() <= 1e-15 * s || step.is_nan() {
+                break;
+            }
+        }
+        s * s
+    }
+
+    /// Normal force (N, positive = repulsive) at contact radius `a` (m):
+    /// E a^3 / R* - sqrt(6 pi w E a^3).
+    pub fn force(&self, a: f64) -> f64 {
+        let a3 = a * a * a;
+        self.modulus * a3 / self.reduced_radius - (6.0 * PI * self.work * self.modulus * a3).sqrt()
+    }
+
+    /// Contact radius at zero load a0 (m): a0^3 = 9 pi w R*^2 / (2 E*).
+    pub fn zero_load_radius(&self) -> f64 {
+        (6.0 * PI * self.work * self.reduced_radius.powi(2) / self.modulus).cbrt()
+    }
+
+    /// The overlap at which a made contact breaks, delta_c < 0 (m).
+    pub fn separation_overlap(&self) -> f64 {
+        -self.zero_load_radius().powi(2) / (2.0 * 6f64.cbrt() * self.reduced_radius)
+    }
+
+    /// Work (J) needed to pull a made contact apart from zero overlap to
+    /// its separation: the energy an impact loses to the JKR loop. In
+    /// closed form from F(a) and delta'(a), which are sums of powers of a.
+    pub fn separation_work(&self) -> f64 {
+        let (r, c) = (self.reduced_radius, self.c());
+        let a_coef = self.modulus / r;
+        let b_coef = (6.0 * PI * self.work * self.modulus).sqrt();
+        // F delta' = (A a^3 - B a^1.5)(2a / R - c a^-0.5 / 2)
+        let integral = |a: f64| {
+            0.4 * a_coef / r * a.powi(5) - (0.5 * a_coef * c + 2.0 * b_coef / r) * (2.0 / 7.0) * a.powf(3.5)
+                + 0.25 * b_coef * c * a * a
+        };
+        let a_zero = (r * c).powf(2.0 / 3.0);
+        let a_break = self.zero_load_radius() / 36f64.cbrt();
+        -(integral(a_zero) - integral(a_break))
+    }
+
+    /// Impact speed (m/s) below which a pair of reduced mass `reduced_mass`
+    /// (kg) sticks when nothing else dissipates: 1/2 m* v^2 = separation work.
+    pub fn sticking_speed(&self, reduced_mass: f64) -> f64 {
+        (2.0 * self.separation_work() / reduced_mass).sqrt()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn contact() -> Jkr {
+        Jkr { modulus: 4.0e7, reduced_radius: 2.5e-5, work: 0.05 }
+    }
+
+    /// The Newton solve inverts delta(a) on the stable branch, and without
+    /// adhesion the law falls back to Hertz E sqrt(R) h^1.5.
+    #[test]
+    fn contact_radius_inverts_the_overlap() {
+        let jkr = contact();
+        let hc = jkr.separation_overlap();
+        for h in [0.99 * hc, 0.5 * hc, 0.0, -3.0 * hc, -50.0 * hc] {
+            let a = jkr.contact_radius(h);
+            assert!((jkr.overlap(a) - h).abs() < 1e-12 * hc.abs(), "h = {h:e}");
+        }
+        let hertz = Jkr { work: 0.0, ..jkr };
+        let h: f64 = 1e-7;
+        let expected = hertz.modulus * hertz.reduced_radius.sqrt() * h.powf(1.5);
+        assert!((hertz.force(hertz.contact_radius(h)) / expected - 1.0).abs() < 1e-12);
+    }
+
+    /// The smallest force along the branch is minus the pull-off force
+    /// 3/2 pi w R* (scan of a), and it lies between delta_c and 0.
+    #[test]
+    fn jkr_force_minimum_is_the_pull_off_force() {
+        let jkr = contact();
+        let a0 = jkr.zero_load_radius();
+        let a_break = a0 / 36f64.cbrt();
+        let min = (0..=200_000)
+            .map(|k| a_break + (a0 - a_break) * k as f64 / 200_000.0)
+            .map(|a| jkr.force(a))
+            .fold(f64::INFINITY, f64::min);
+        let pull_off = jkr_pull_off(jkr.work, jkr.reduced_radius);
+        assert!((min / -pull_off - 1.0).abs() < 1e-8, "{min:e} vs {pull_off:e}");
+        assert!((jkr.force(a0)).abs() < 1e-12 * pull_off);
+        assert!(jkr.overlap(a_break) < 0.0 && (jkr.overlap(a_break) / jkr.separation_overlap() - 1.0).abs() < 1e-12);
+    }
+
+    /// The closed-form separation work equals the trapezoid integral of -F
+    /// over the overlap from delta_c to 0.
+    #[test]
+    fn separation_work_matches_quadrature() {
+        let jkr = contact();
+        let a_break = jkr.zero_load_radius() / 36f64.cbrt();
+        let a_zero = jkr.contact_radius(0.0);
+        let n = 400_000;
+        let mut work = 0.0;
+        for k in 0..n {
+            let (a1, a2) = (
+                a_break + (a_zero - a_break) * k as f64 / n as f64,
+                a_break + (a_zero - a_break) * (k + 1) as f64 / n as f64,
+            );
+            work -= 0.5 * (jkr.force(a1) + jkr.force(a2)) * (jkr.overlap(a2) - jkr.overlap(a1));
+        }
+        assert!((work / jkr.separation_work() - 1.0).abs() < 1e-6, "{work:e} vs {:e}", jkr.separation_work());
+    }
+}

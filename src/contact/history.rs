@@ -1,0 +1,106 @@
+//! Contact history: the state a contact carries from step to step (the
+//! tangential spring, the rolling spring) and its hand-over across
+//! neighbour-list rebuilds, which permute the slots and rebuild the pair
+//! list.
+//!
+//! A pair's state sits beside its entry in the half list
+//! ([`NeighborList::later_of`]), so the force loop reads and writes it in
+//! order. A contact is continuing when it was in touch at the previous force
+//! evaluation (`seen`); any other state is stale and starts from zero, so
+//! pairs that drift apart never need their state cleared. Only a case with a
+//! tangential, rolling or adhesion law allocates any of this.
+
+use crate::neighbors::NeighborList;
+use crate::particles::Vec3;
+
+/// The state of one contact, seen from its first body (the earlier slot of
+/// a pair, or the particle against a wall).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ContactState {
+    /// Tangential elastic displacement of the first body relative to the
+    /// second at the contact point, m (the spring force is -k_t times it).
+    pub spring: Vec3,
+    /// Elastic rolling torque on the first body (EPSD law), N m.
+    pub rolling: Vec3,
+    /// Force evaluation at which the bodies last touched (0: never).
+    pub seen: u64,
+}
+
+impl ContactState {
+    /// The same contact seen from the other body: both springs change sign.
+    fn reversed(self) -> ContactState {
+        ContactState { spring: -self.spring, rolling: -self.rolling, seen: self.seen }
+    }
+}
+
+/// The states of the pairs of the current neighbour list.
+#[derive(Debug, Clone, Default)]
+pub struct PairHistory {
+    /// One per half-list entry, in the list's order.
+    pub states: Vec<ContactState>,
+}
+
+/// Contacts carried over a rebuild, keyed by particle ids.
+pub struct Carried {
+    /// (lower id << 32 | higher id, state seen from the lower id), sorted.
+    contacts: Vec<(u64, ContactState)>,
+}
+
+impl Carried {
+    /// The carried contacts: (lower id, higher id, state seen from the
+    /// lower id), ordered by the ids.
+    pub fn contacts(&self) -> impl Iterator<Item = (u32, u32, ContactState)> + '_ {
+        self.contacts.iter().map(|&(k, state)| ((k >> 32) as u32, (k & 0xffff_ffff) as u32, state))
+    }
+}
+
+fn key(a: u32, b: u32) -> u64 {
+    ((a.min(b) as u64) << 32) | a.max(b) as u64
+}
+
+impl PairHistory {
+    /// The contacts touching at evaluation `last` (the latest), keyed by the
+    /// ids `id` of the current slots.
+    pub fn carry(&self, neighbors: &NeighborList, id: &[u32], last: u64) -> Carried {
+        let mut contacts = Vec::new();
+        if !self.states.is_empty() && self.states.len() == neighbors.pair_count() {
+            for i in 0..id.len() {
+                let start = neighbors.pair_start(i);
+                for (k, &j) in neighbors.later_of(i).iter().enumerate() {
+                    let state = self.states[start + k];
+                    if state.seen == last && last > 0 {
+                        let (a, b) = (id[i], id[j as usize]);
+                        contacts.push((key(a, b), if a < b { state } else { state.reversed() }));
+                    }
+                }
+            }
+        }
+        contacts.sort_unstable_by_key(|c| c.0);
+        Carried { contacts }
+    }
+
+    /// Lays the carried contacts onto the rebuilt list, whose slots hold the
+    /// ids `id`; pairs that are not carried start stale.
+    pub fn restore(&mut self, carried: Carried, neighbors: &NeighborList, id: &[u32], id_count: usize) {
+        self.states.clear();
+        self.states.resize(neighbors.pair_count(), ContactState::default());
+        let mut slot_of = vec![u32::MAX; id_count];
+        for (slot, &i) in id.iter().enumerate() {
+            slot_of[i as usize] = slot as u32;
+        }
+        for (k, state) in carried.contacts {
+            let (a, b) = ((k >> 32) as usize, (k & 0xffff_ffff) as usize);
+            let (sa, sb) = (slot_of[a], slot_of[b]);
+            if sa == u32::MAX || sb == u32::MAX {
+                continue; // a particle left the box
+            }
+            let (first, second) = (sa.min(sb), sa.max(sb));
+            let later = neighbors.later_of(first as usize);
+            if let Ok(position) = later.binary_search(&second) {
+                // Stored from the lower id; the first slot may hold the higher.
+                let state = if sa == first { state } else { state.reversed() };
+                self.states[neighbors.pair_start(first as usize) + position] = state;
+            }
+        }
+    }
+}
