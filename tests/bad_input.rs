@@ -301,3 +301,45 @@ fn previous_run_output_is_kept_unless_forced() {
     assert_ne!(std::fs::read_to_string(&series).unwrap(), previous, "--force did not replace the series");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn friction_without_its_law_is_refused_with_key_and_fix() {
+    let text = edit("modulus = 1.0e11", "modulus = 1.0e11\nfriction = 0.3");
+    assert_run_refused("friction_without_law", &text, &["material[0].friction", "tangential"]);
+}
+
+#[test]
+fn law_without_coefficients_is_refused_with_key_and_fix() {
+    let text = format!("{BASE}\n[contact]\nadhesion = \"jkr\"\n");
+    assert_run_refused("law_without_coefficients", &text, &["contact.adhesion", "work_of_adhesion"]);
+}
+
+#[test]
+fn unknown_contact_law_is_refused_with_key_and_fix() {
+    let text = format!("{BASE}\n[contact]\nrolling = \"sticky\"\n");
+    assert_run_refused("unknown_contact_law", &text, &["rolling", "constant_torque"]);
+}
+
+#[test]
+fn negative_friction_is_refused_with_key_and_fix() {
+    let text = format!(
+        "{}\n[contact]\ntangential = \"mindlin\"\n",
+        edit("modulus = 1.0e11", "modulus = 1.0e11\nfriction = -0.3")
+    );
+    assert_run_refused("negative_friction", &text, &["material[0].friction"]);
+}
+
+#[test]
+fn pair_with_an_unknown_material_is_refused_with_key_and_fix() {
+    let text = format!(
+        "{}\n[contact]\ntangential = \"mindlin\"\n[[pair]]\nmaterials = [\"paper\", \"steel\"]\nfriction = 0.2\n",
+        edit("modulus = 1.0e11", "modulus = 1.0e11\nfriction = 0.3")
+    );
+    assert_run_refused("pair_unknown_material", &text, &["pair[0].materials", "steel"]);
+}
+
+#[test]
+fn poisson_ratio_out_of_range_is_refused_with_key_and_fix() {
+    let text = edit("modulus = 1.0e11", "modulus = 1.0e11\npoisson_ratio = 0.7");
+    assert_run_refused("poisson_out_of_range", &text, &["material[0].poisson_ratio"]);
+}

@@ -27,6 +27,50 @@ pub fn jkr_pull_off(work: f64, reduced_radius: f64) -> f64 {
     1.5 * PI * work * reduced_radius
 }
 
+/// The constants of a JKR pair law with modulus E and work w:
+/// c = sqrt(8 pi w / (3 E)) (m^1/2) and b = sqrt(6 pi w E) (N / m^1.5).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct JkrConstants {
+    /// sqrt(2 pi w / E*), m^(1/2).
+    pub c: f64,
+    /// sqrt(8 pi w E*), N / m^(3/2).
+    pub b: f64,
+}
+
+/// sqrt(a) (m^1/2) at overlap `h` (m) with 1 / R* = `inv_radius` (1/m) and
+/// `c` of [`JkrConstants`]: Newton on s^4 / R - c s - h = 0 from `guess`
+/// (a nearby root such as the last step's; 0: none) if it lies on the
+/// stable branch, else from a start above the root. The function is convex,
+/// so from above the iterates fall monotonically onto the root, and from
+/// below the first overshoots above it. Quadratic convergence: a step below
+/// 1e-8 of s leaves an error near 1e-16.
+#[inline(always)]
+pub fn root_of_radius(h: f64, inv_radius: f64, c: f64, guess: f64) -> f64 {
+    let mut s = if guess > 0.0 && 4.0 * guess * guess * guess * inv_radius > c {
+        guess
+    } else {
+        (2.0 * h.abs() / inv_radius).sqrt().sqrt() + (2.0 * c / inv_radius).cbrt()
+    };
+    for _ in 0..60 {
+        let s3 = s * s * s;
+        let f = s3 * s * inv_radius - c * s - h;
+        let slope = 4.0 * s3 * inv_radius - c;
+        let step = f / slope;
+        s -= step;
+        if step.abs() <= 1e-8 * s || step.is_nan() {
+            break;
+        }
+    }
+    s
+}
+
+/// JKR force (N, positive = repulsive) from s = sqrt(a): E s^6 / R* - b s^3.
+#[inline(always)]
+pub fn force_of_root(s: f64, modulus: f64, inv_radius: f64, b: f64) -> f64 {
+    let s3 = s * s * s;
+    modulus * s3 * s3 * inv_radius - b * s3
+}
+
 /// The JKR contact of a pair: modulus `modulus` (the paper's E, Pa), R*
 /// (m) and w (J/m^2).
 #[derive(Debug, Clone, Copy)]
@@ -55,19 +99,20 @@ impl Jkr {
     /// from a start above the root, where the convex function makes every
     /// iterate fall monotonically onto it.
     pub fn contact_radius(&self, h: f64) -> f64 {
-        let (r, c) = (self.reduced_radius, self.c());
-        let mut s = (2.0 * r * h.abs()).sqrt().sqrt() + (2.0 * r * c).cbrt();
-        for _ in 0..60 {
-            let s3 = s * s * s;
-            let f = s3 * s / r - c * s - h;
-            let slope = 4.0 * s3 / r - c;
-            let step = f / slope;
-            s -= step;
-            if step.abs() <= 1e-15 * s || step.is_nan() {
-                break;
-            }
-        }
-        s * s
+        self.contact_radius_near(h, 0.0)
+    }
+
+    /// [`Jkr::contact_radius`] from a nearby radius `guess` (m; 0: none),
+    /// such as the contact's at the previous step: Newton from a start left
+    /// of the root overshoots once to the right, then falls monotonically.
+    pub fn contact_radius_near(&self, h: f64, guess: f64) -> f64 {
+        let root = root_of_radius(h, 1.0 / self.reduced_radius, self.c(), guess.sqrt());
+        root * root
+    }
+
+    /// The constants of the pair's force law that do not depend on R*.
+    pub fn constants(&self) -> JkrConstants {
+        JkrConstants { c: self.c(), b: (6.0 * PI * self.work * self.modulus).sqrt() }
     }
 
     /// Normal force (N, positive = repulsive) at contact radius `a` (m):
@@ -128,6 +173,10 @@ mod tests {
         for h in [0.99 * hc, 0.5 * hc, 0.0, -3.0 * hc, -50.0 * hc] {
             let a = jkr.contact_radius(h);
             assert!((jkr.overlap(a) - h).abs() < 1e-12 * hc.abs(), "h = {h:e}");
+            for guess in [0.5 * a, 0.99 * a, 1.01 * a, 3.0 * a] {
+                let near = jkr.contact_radius_near(h, guess);
+                assert!((near / a - 1.0).abs() < 1e-12, "h = {h:e} from {guess:e}");
+            }
         }
         let hertz = Jkr { work: 0.0, ..jkr };
         let h: f64 = 1e-7;

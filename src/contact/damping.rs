@@ -9,6 +9,8 @@ pub trait NormalDamping: Sync {
     /// K (N/m^1.5), reduced mass m* (kg), sqrt of the overlap (m^0.5),
     /// approach speed v_n (m/s, positive when closing) and pair coefficient.
     fn force(coefficient: f64, stiffness: f64, reduced_mass: f64, sqrt_overlap: f64, approach_speed: f64) -> f64;
+    /// The dashpot (N s/m) of that force: force = dashpot * v_n.
+    fn coefficient(coefficient: f64, stiffness: f64, reduced_mass: f64, sqrt_overlap: f64) -> f64;
 }
 
 /// No damping: the paper's case, where only Stokes drag dissipates.
@@ -18,6 +20,10 @@ impl NormalDamping for Undamped {
     const ACTIVE: bool = false;
     #[inline(always)]
     fn force(_: f64, _: f64, _: f64, _: f64, _: f64) -> f64 {
+        0.0
+    }
+    #[inline(always)]
+    fn coefficient(_: f64, _: f64, _: f64, _: f64) -> f64 {
         0.0
     }
 }
@@ -35,6 +41,10 @@ impl NormalDamping for Viscoelastic {
     #[inline(always)]
     fn force(alpha: f64, stiffness: f64, reduced_mass: f64, sqrt_overlap: f64, approach_speed: f64) -> f64 {
         alpha * (reduced_mass * stiffness).sqrt() * sqrt_overlap.sqrt() * approach_speed
+    }
+    #[inline(always)]
+    fn coefficient(alpha: f64, stiffness: f64, reduced_mass: f64, sqrt_overlap: f64) -> f64 {
+        alpha * (reduced_mass * stiffness).sqrt() * sqrt_overlap.sqrt()
     }
 }
 

@@ -24,12 +24,15 @@ pub struct ContactState {
     pub rolling: Vec3,
     /// Force evaluation at which the bodies last touched (0: never).
     pub seen: u64,
+    /// JKR: sqrt of the contact radius at that evaluation, m^(1/2) (the
+    /// Newton start of the next).
+    pub contact_root: f64,
 }
 
 impl ContactState {
     /// The same contact seen from the other body: both springs change sign.
     fn reversed(self) -> ContactState {
-        ContactState { spring: -self.spring, rolling: -self.rolling, seen: self.seen }
+        ContactState { spring: -self.spring, rolling: -self.rolling, ..self }
     }
 }
 

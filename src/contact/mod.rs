@@ -48,6 +48,17 @@ pub struct Surface {
     pub work: f64,
     /// Mindlin's k_t / k_n.
     pub tangential_ratio: f64,
+    /// sqrt(1.5 k_t / k_n): the tangential dashpot over the normal one.
+    pub tangential_damping: f64,
+    /// The JKR constants of the pair (with its modulus).
+    pub jkr: adhesion::JkrConstants,
+}
+
+impl Surface {
+    fn with_ratio(friction: f64, rolling_friction: f64, work: f64, tangential_ratio: f64) -> Surface {
+        let tangential_damping = (1.5 * tangential_ratio).sqrt();
+        Surface { friction, rolling_friction, work, tangential_ratio, tangential_damping, jkr: Default::default() }
+    }
 }
 
 /// Pair coefficients by material pair.
@@ -89,24 +100,20 @@ impl PairTable {
         // Mixing rules: geometric means of the coefficients (as LAMMPS's
         // granular pair style mixes them), Mindlin's ratio of the mean
         // Poisson ratio; a wall takes the material's own values.
-        let own = |m: &crate::case::MaterialSpec| Surface {
-            friction: m.friction,
-            rolling_friction: m.rolling_friction,
-            work: m.work_of_adhesion,
-            tangential_ratio: tangential::stiffness_ratio(m.poisson_ratio),
+        let own = |m: &crate::case::MaterialSpec| {
+            let ratio = tangential::stiffness_ratio(m.poisson_ratio);
+            Surface::with_ratio(m.friction, m.rolling_friction, m.work_of_adhesion, ratio)
         };
         let mut surface = vec![Surface::default(); n * n];
         for a in 0..n {
             for b in 0..n {
                 let (x, y) = (own(&mats[a]), own(&mats[b]));
-                surface[a * n + b] = Surface {
-                    friction: (x.friction * y.friction).sqrt(),
-                    rolling_friction: (x.rolling_friction * y.rolling_friction).sqrt(),
-                    work: (x.work * y.work).sqrt(),
-                    tangential_ratio: tangential::stiffness_ratio(
-                        0.5 * (mats[a].poisson_ratio + mats[b].poisson_ratio),
-                    ),
-                };
+                surface[a * n + b] = Surface::with_ratio(
+                    (x.friction * y.friction).sqrt(),
+                    (x.rolling_friction * y.rolling_friction).sqrt(),
+                    (x.work * y.work).sqrt(),
+                    tangential::stiffness_ratio(0.5 * (mats[a].poisson_ratio + mats[b].poisson_ratio)),
+                );
             }
         }
         let mut wall_surface: Vec<Surface> = mats.iter().map(own).collect();
@@ -128,6 +135,15 @@ impl PairTable {
                 }
                 _ => {}
             }
+        }
+        let constants = |s: &mut Surface, modulus: f64| {
+            s.jkr = adhesion::Jkr { modulus, reduced_radius: 1.0, work: s.work }.constants();
+        };
+        for (s, &e) in surface.iter_mut().zip(&modulus) {
+            constants(s, e);
+        }
+        for (s, m) in wall_surface.iter_mut().zip(mats) {
+            constants(s, m.modulus);
         }
         PairTable {
             materials: n,
@@ -462,12 +478,20 @@ struct Rough {
     /// Distances from the centres of `i` and of the other body to the
     /// contact point, m.
     lever: [f64; 2],
-    /// Rolling inertia I_r = 1 / (1 / (I_i + m_i r_i^2) + ...), kg m^2.
-    rolling_inertia: f64,
+    /// 1 / (I + m r^2) of `i` and of the other body (zero for a wall or a
+    /// fixed particle), 1/(kg m^2), for the EPSD dashpot.
+    inv_moments: [f64; 2],
     /// Surface coefficients of the pair.
     surface: Surface,
     /// Whether the contact touched at the previous evaluation.
     continuing: bool,
+}
+
+impl Rough {
+    /// Rolling inertia I_r = 1 / (1 / (I_i + m_i r_i^2) + 1 / (I_j + m_j r_j^2)), kg m^2.
+    fn rolling_inertia(&self) -> f64 {
+        1.0 / (self.inv_moments[0] + self.inv_moments[1])
+    }
 }
 
 /// Force and torques of one contact of the full loop.
@@ -542,37 +566,40 @@ fn rough_contact<D: NormalDamping, const ADAPTIVE: bool>(
 ) -> Option<Exchange> {
     let h = c.overlap;
     let (surface, radius) = (r.surface, c.reduced_radius);
+    let sqrt_r = radius.sqrt();
+    let k = c.modulus * sqrt_r;
+    let sqrt_h = h.max(0.0).sqrt();
     // Elastic normal force (with adhesion), contact radius and pull-off.
     let (elastic, contact_radius, pull_off) = match step.laws.adhesion {
         AdhesionLaw::Off | AdhesionLaw::Dmt if h <= 0.0 => return None,
-        AdhesionLaw::Off => {
-            (normal::force(normal::stiffness(c.modulus, radius), h, h.sqrt()), (radius * h).sqrt(), 0.0)
-        }
+        AdhesionLaw::Off => (normal::force(k, h, sqrt_h), sqrt_r * sqrt_h, 0.0),
         AdhesionLaw::Dmt => {
             let pull = adhesion::dmt_pull_off(surface.work, radius);
-            (normal::force(normal::stiffness(c.modulus, radius), h, h.sqrt()) - pull, (radius * h).sqrt(), pull)
+            (normal::force(k, h, sqrt_h) - pull, sqrt_r * sqrt_h, pull)
         }
         AdhesionLaw::Jkr => {
-            let jkr = adhesion::Jkr { modulus: c.modulus, reduced_radius: radius, work: surface.work };
-            if !(h > 0.0 || (r.continuing && h > jkr.separation_overlap())) {
-                return None;
+            if h <= 0.0 {
+                let jkr = adhesion::Jkr { modulus: c.modulus, reduced_radius: radius, work: surface.work };
+                if !(r.continuing && h > jkr.separation_overlap()) {
+                    return None;
+                }
             }
-            let a = jkr.contact_radius(h);
-            (jkr.force(a), a, adhesion::jkr_pull_off(surface.work, radius))
+            let inv_radius = 1.0 / radius;
+            let guess = if r.continuing { state.contact_root } else { 0.0 };
+            let root = adhesion::root_of_radius(h, inv_radius, surface.jkr.c, guess);
+            state.contact_root = root;
+            let force = adhesion::force_of_root(root, c.modulus, inv_radius, surface.jkr.b);
+            (force, root * root, adhesion::jkr_pull_off(surface.work, radius))
         }
     };
     if !r.continuing {
-        *state = ContactState::default();
+        *state = ContactState { contact_root: state.contact_root, ..ContactState::default() };
     }
     state.seen = step.evaluation;
-    let k = normal::stiffness(c.modulus, radius);
-    let sqrt_h = h.max(0.0).sqrt();
     let approach = -c.relative_velocity.dot(&c.unit);
-    let reduced_mass = 1.0 / c.inv_reduced_mass;
-    let mut normal_force = elastic;
-    if D::ACTIVE && h > 0.0 {
-        normal_force += D::force(c.alpha, k, reduced_mass, sqrt_h, approach);
-    }
+    // The normal dashpot coefficient, N s/m (zero without damping).
+    let dashpot = if D::ACTIVE && h > 0.0 { D::coefficient(c.alpha, k, 1.0 / c.inv_reduced_mass, sqrt_h) } else { 0.0 };
+    let mut normal_force = elastic + dashpot * approach;
     let load = if step.laws.adhesion == AdhesionLaw::Off {
         normal_force = normal_force.max(0.0);
         normal_force
@@ -591,13 +618,15 @@ fn rough_contact<D: NormalDamping, const ADAPTIVE: bool>(
     let mut torque = [Vec3::zeros(); 2];
     if step.laws.tangential == TangentialLaw::Mindlin {
         let stiffness = surface.tangential_ratio * normal_stiffness;
-        let damping = if D::ACTIVE { c.alpha * (reduced_mass * stiffness).sqrt() } else { 0.0 };
+        // Tsuji's tangential dashpot alpha sqrt(m* k_t): the normal one
+        // scaled by sqrt(k_t / (K sqrt(h))).
+        let damping = dashpot * surface.tangential_damping;
         let at_contact = |v: &Vec3, spin: &[Vec3; 2]| {
             let v = v - (spin[0] * r.lever[0] + spin[1] * r.lever[1]).cross(&n);
             v - n * n.dot(&v)
         };
         let slip = at_contact(&r.drift_velocity, &r.spin);
-        let damped = at_contact(&c.relative_velocity, &r.spin_predicted);
+        let damped = if D::ACTIVE { at_contact(&c.relative_velocity, &r.spin_predicted) } else { Vec3::zeros() };
         let law = SpringSlider { stiffness, damping, limit: surface.friction * load };
         let tangential = tangential::force(&mut state.spring, &n, &slip, &damped, dt, &law);
         force += tangential;
@@ -610,7 +639,7 @@ fn rough_contact<D: NormalDamping, const ADAPTIVE: bool>(
         let resisting = match step.laws.rolling {
             RollingLaw::Epsd => {
                 let stiffness = rolling::epsd_stiffness(normal_stiffness, surface.rolling_friction, radius);
-                let damping = 2.0 * step.laws.rolling_damping * (r.rolling_inertia * stiffness).sqrt();
+                let damping = 2.0 * step.laws.rolling_damping * (r.rolling_inertia() * stiffness).sqrt();
                 let damped = rolling::rolling_part(&(r.spin_predicted[0] - r.spin_predicted[1]), &n);
                 let law = SpringSlider { stiffness, damping, limit };
                 rolling::epsd(&mut state.rolling, &n, &rolling_velocity, &damped, dt, &law)
@@ -729,7 +758,6 @@ struct Loop<'a> {
     velocity: &'a [Vec3],
     speed: &'a [f64],
     radius: &'a [f64],
-    mass: &'a [f64],
     inv_mass: &'a [f64],
     material: &'a [u16],
     relaxation_time: &'a [f64],
@@ -762,8 +790,20 @@ impl Loop<'_> {
     /// the rest-velocity term keeps a resting particle at zero).
     #[inline(always)]
     fn drift_velocity(&self, k: usize) -> Vec3 {
+        self.velocities::<Undamped>(k).1
+    }
+
+    /// The velocity of slot `k` as damping laws see it and its mean over
+    /// the last drift, sharing the rest-velocity term.
+    #[inline(always)]
+    fn velocities<D: NormalDamping>(&self, k: usize) -> (Vec3, Vec3) {
         let g = self.step.gravity[self.material[k] as usize];
-        self.velocity[k] - g * (self.step.half_step - self.rest_factor / self.relaxation_time[k])
+        let rest = self.rest_factor / self.relaxation_time[k];
+        let v = self.velocity[k];
+        let drift = v - g * (self.step.half_step - rest);
+        let predicted =
+            if D::ACTIVE { v + self.force[k] * (self.inv_mass[k] * self.step.half_step) + g * rest } else { v };
+        (predicted, drift)
     }
 
     /// Angular velocity of slot `k` after the coming half kick, rad/s.
@@ -772,14 +812,11 @@ impl Loop<'_> {
         self.spin[k] + self.torque[k] * (self.inv_inertia[k] * self.step.half_step)
     }
 
-    /// I + m r^2 of slot `k` (infinite for a fixed particle), kg m^2.
+    /// 1 / (I + m r^2) of slot `k`, 1/(kg m^2): for a sphere I = 2/5 m r^2,
+    /// so it is 2/7 of 1 / I (zero for a fixed particle).
     #[inline(always)]
-    fn rolling_moment(&self, k: usize) -> f64 {
-        if self.inv_inertia[k] == 0.0 {
-            f64::INFINITY
-        } else {
-            1.0 / self.inv_inertia[k] + self.mass[k] * self.radius[k] * self.radius[k]
-        }
+    fn inv_rolling_moment(&self, k: usize) -> f64 {
+        self.inv_inertia[k] * (2.0 / 7.0)
     }
 
     /// Forces of the span's slots and their reactions. The screen of the
@@ -917,17 +954,35 @@ impl Loop<'_> {
         stats: &mut ContactStats,
     ) -> Vec3 {
         let (h, dist) = overlap::pair_overlap(n, &(self.position_low[i] - self.position_low[j]), rsum, dist2);
-        let touch = self.pair_touch::<D>(i, j, n, h, dist, rsum);
         let state = &mut span.pairs[index - span.pair_start];
-        let lever = [self.radius[i] - 0.5 * h, self.radius[j] - 0.5 * h];
+        let continuing = state.seen + 1 == self.step.evaluation;
+        if !(h > 0.0 || continuing) {
+            // Neither touching nor a made contact that may hold beyond.
+            if TRACK_GAPS {
+                self.gap::<D>(i, j, rsum, dist2, stats);
+            }
+            return Vec3::zeros();
+        }
+        let (ri, rj, mi, mj) = (self.radius[i], self.radius[j], self.material[i], self.material[j]);
+        let ((predicted_i, drift_i), (predicted_j, drift_j)) = (self.velocities::<D>(i), self.velocities::<D>(j));
+        let touch = Touch {
+            overlap: h,
+            unit: n * (1.0 / dist),
+            relative_velocity: predicted_i - predicted_j,
+            reduced_radius: ri * rj / rsum,
+            inv_reduced_mass: self.inv_mass[i] + self.inv_mass[j],
+            modulus: self.table.modulus(mi, mj),
+            alpha: self.table.alpha[mi as usize * self.table.materials + mj as usize],
+            smaller_diameter: 2.0 * ri.min(rj),
+        };
         let rough = Rough {
-            drift_velocity: self.drift_velocity(i) - self.drift_velocity(j),
+            drift_velocity: drift_i - drift_j,
             spin: [self.spin[i], self.spin[j]],
             spin_predicted: [self.spin_predicted(i), self.spin_predicted(j)],
-            lever,
-            rolling_inertia: 1.0 / (1.0 / self.rolling_moment(i) + 1.0 / self.rolling_moment(j)),
-            surface: self.table.surface(self.material[i], self.material[j]),
-            continuing: state.seen + 1 == self.step.evaluation,
+            lever: [ri - 0.5 * h, rj - 0.5 * h],
+            inv_moments: [self.inv_rolling_moment(i), self.inv_rolling_moment(j)],
+            surface: self.table.surface(mi, mj),
+            continuing,
         };
         let Some(exchange) = rough_contact::<D, TRACK_GAPS>(&touch, &rough, state, &self.step, 2, i, stats) else {
             if TRACK_GAPS && h < 0.0 {
@@ -1008,7 +1063,7 @@ impl Loop<'_> {
                     spin_predicted: [self.spin_predicted(i), Vec3::zeros()],
                     // The contact point lies on the wall plane.
                     lever: [ri + gap, 0.0],
-                    rolling_inertia: self.rolling_moment(i),
+                    inv_moments: [self.inv_rolling_moment(i), 0.0],
                     surface: self.table.wall_surface(mi),
                     continuing: state.seen + 1 == self.step.evaluation,
                 };
@@ -1050,7 +1105,6 @@ fn forces<D: NormalDamping, const TRACK_GAPS: bool, const FULL: bool>(
         velocity,
         speed,
         radius,
-        mass,
         inv_mass,
         material,
         relaxation_time,
@@ -1072,7 +1126,6 @@ fn forces<D: NormalDamping, const TRACK_GAPS: bool, const FULL: bool>(
         velocity,
         speed,
         radius,
-        mass,
         inv_mass,
         material,
         relaxation_time,

@@ -37,16 +37,16 @@ pub fn constant_torque(rolling: &Vec3, limit: f64) -> Vec3 {
 #[inline(always)]
 pub fn epsd(spring: &mut Vec3, unit: &Vec3, rolling: &Vec3, damped: &Vec3, dt: f64, law: &SpringSlider) -> Vec3 {
     let SpringSlider { stiffness, damping, limit } = *law;
-    let size = spring.norm();
+    let size2 = spring.norm_squared();
     let mut m = *spring - unit * unit.dot(spring);
-    let turned = m.norm();
-    if turned > 0.0 {
-        m *= size / turned;
+    let turned2 = m.norm_squared();
+    if turned2 > 0.0 && turned2 != size2 {
+        m *= (size2 / turned2).sqrt();
     }
     m -= rolling * (stiffness * dt);
-    let magnitude = m.norm();
-    let torque = if magnitude >= limit {
-        m *= if magnitude > 0.0 { limit / magnitude } else { 0.0 };
+    let magnitude2 = m.norm_squared();
+    let torque = if magnitude2 >= limit * limit {
+        m *= if magnitude2 > 0.0 { limit / magnitude2.sqrt() } else { 0.0 };
         m
     } else {
         m - damped * damping

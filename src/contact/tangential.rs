@@ -27,17 +27,17 @@ pub fn stiffness_ratio(nu: f64) -> f64 {
 #[inline(always)]
 pub fn force(spring: &mut Vec3, unit: &Vec3, slip: &Vec3, damped: &Vec3, dt: f64, law: &SpringSlider) -> Vec3 {
     let SpringSlider { stiffness, damping, limit } = *law;
-    let length = spring.norm();
+    let length2 = spring.norm_squared();
     let mut s = *spring - unit * unit.dot(spring);
-    let turned = s.norm();
-    if turned > 0.0 {
-        s *= length / turned;
+    let turned2 = s.norm_squared();
+    if turned2 > 0.0 && turned2 != length2 {
+        s *= (length2 / turned2).sqrt();
     }
     s += slip * dt;
     let mut f = -(s * stiffness) - damped * damping;
-    let magnitude = f.norm();
-    if magnitude > limit {
-        f *= if magnitude > 0.0 { limit / magnitude } else { 0.0 };
+    let magnitude2 = f.norm_squared();
+    if magnitude2 > limit * limit {
+        f *= limit / magnitude2.sqrt();
         // Sliding: the spring carries the slider's force and the dashpot
         // idles, so the spring never points against the slip (were it to
         // keep -(f + damping) / k, a stiffening contact would turn the

@@ -897,6 +897,24 @@ impl Fluid {
         Ok(())
     }
 
+    /// The fluid's angular velocity at `x` (m): half the curl of the
+    /// interpolated velocity, rad/s, each derivative a central difference
+    /// over one cell of the (trilinear) interpolant, so a linear field's is
+    /// exact. It drives the particles' rotational Stokes drag.
+    pub fn spin_at(&self, x: &Vec3) -> Vec3 {
+        let derivative = |component: usize, along: usize| {
+            let mut offset = Vec3::zeros();
+            offset[along] = 0.5 * self.grid.spacing[along];
+            let at = |y: Vec3| sample(&self.grid.stencil(Lattice::Faces(component), &y), &self.velocity[component]);
+            (at(x + offset) - at(x - offset)) / self.grid.spacing[along]
+        };
+        0.5 * Vec3::new(
+            derivative(2, 1) - derivative(1, 2),
+            derivative(0, 2) - derivative(2, 0),
+            derivative(1, 0) - derivative(0, 1),
+        )
+    }
+
     /// Fluid velocity, pressure-gradient acceleration and drag factor at
     /// each particle for the coming interval.
     fn hand_to_particles(&self, p: &mut Particles) {
@@ -908,6 +926,9 @@ impl Fluid {
             });
             let v = volume(p.radius[k]);
             p.fluid_velocity[k] = u;
+            if !p.fluid_spin.is_empty() {
+                p.fluid_spin[k] = self.spin_at(&p.position[k]);
+            }
             p.fluid_acceleration[k] = (self.body_force - gradient) * (v * p.inv_mass[k]);
             if self.steps == 0 {
                 p.drag_factor[k] = self.drag_factor(p, k, &s);
@@ -1050,4 +1071,44 @@ impl SelfMobility {
 /// correction; at solid fractions above ~0.05 little of it remains.
 fn screening(x: f64) -> f64 {
     1.0 / (1.0 + std::f64::consts::PI.sqrt() * x + 2.0 * x * x)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// In a uniform shear u = (gamma z, 0, 0) plus a solid-body rotation
+    /// about z, u += Omega (-y, x, 0), the fluid spin is (0, gamma / 2, Omega)
+    /// everywhere away from the walls (to round-off: the fields are linear).
+    #[test]
+    fn spin_is_half_the_vorticity_of_linear_flows() {
+        let grid = Grid {
+            origin: Vec3::zeros(),
+            cells: [6, 6, 6],
+            spacing: Vec3::new(1e-3, 1e-3, 1e-3),
+            faces: [[FluidFace::Wall; 2]; 3],
+        };
+        let settings = FluidSettings {
+            density: 1000.0,
+            viscosity: 1e-3,
+            drag: DragLaw::Stokes,
+            time_step: 1e-3,
+            tolerance: 1e-10,
+            max_iterations: 100,
+            inertia: false,
+            warm_start: true,
+            self_correction: false,
+            medium_resistance: 0.0,
+        };
+        let mut fluid = Fluid::new(grid, settings, &mut Particles::default(), &[]).expect("fluid");
+        let (gamma, omega) = (3.0, 5.0);
+        for a in 0..3 {
+            for n in 0..fluid.velocity[a].len() {
+                let x = fluid.grid.node_position(Lattice::Faces(a), n);
+                fluid.velocity[a][n] = [gamma * x.z - omega * x.y, omega * x.x, 0.0][a];
+            }
+        }
+        let spin = fluid.spin_at(&Vec3::new(2.6e-3, 3.1e-3, 2.9e-3));
+        assert!((spin - Vec3::new(0.0, 0.5 * gamma, omega)).norm() < 1e-9, "{spin:?}");
+    }
 }

@@ -1,0 +1,107 @@
+//! Cost of the full contact model on the throughput scene
+//! (`cases/settle_big.toml`, 10,000 spheres, fixed step 5e-7 s, damped),
+//! one thread:
+//! 1. settling: the lattice falls onto the floor for 20 ms (40,000 steps),
+//!    frictionless and with every law on (JKR adhesion);
+//! 2. the settled bed: the frictionless run goes on to 40 ms, then every
+//!    variant starts from that packing (so all see the same contacts) and
+//!    is timed over the same steps.
+//!
+//! The variants run in turn for a block of steps, round after round, so that
+//! the machine's drift hits them alike; the ratio is the median over the
+//! rounds of each round's step time over the frictionless one.
+//!
+//!     cargo bench --bench contact_laws -- [steps per round] [rounds]
+
+use sedem::case::Case;
+use sedem::particles::Vec3;
+use sedem::simulation::{RunOptions, Simulation};
+use std::time::Instant;
+
+const CASE: &str = include_str!("../cases/settle_big.toml");
+/// The material line of the scene that the variants extend.
+const MATERIAL: &str = "modulus = 1.0e7\n";
+
+/// (name, material keys, `[contact]` table).
+const VARIANTS: [(&str, &str, &str); 6] = [
+    ("frictionless", "", ""),
+    ("+ sliding friction", "friction = 0.5\n", "tangential = \"mindlin\"\n"),
+    (
+        "+ constant torque",
+        "friction = 0.5\nrolling_friction = 0.1\n",
+        "tangential = \"mindlin\"\nrolling = \"constant_torque\"\n",
+    ),
+    ("+ EPSD rolling", "friction = 0.5\nrolling_friction = 0.1\n", "tangential = \"mindlin\"\nrolling = \"epsd\"\n"),
+    (
+        "+ DMT adhesion",
+        "friction = 0.5\nrolling_friction = 0.1\nwork_of_adhesion = 1e-4\n",
+        "tangential = \"mindlin\"\nrolling = \"epsd\"\nadhesion = \"dmt\"\n",
+    ),
+    (
+        "+ JKR (all laws)",
+        "friction = 0.5\nrolling_friction = 0.1\nwork_of_adhesion = 1e-4\n",
+        "tangential = \"mindlin\"\nrolling = \"epsd\"\nadhesion = \"jkr\"\n",
+    ),
+];
+
+fn variant(material: &str, contact: &str) -> Case {
+    let text = CASE.replace(MATERIAL, &format!("{MATERIAL}restitution = 0.5\n{material}"));
+    Case::parse(&format!("{text}\n[contact]\n{contact}"), "settle_big").expect("the variant is valid")
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).filter(|a| a != "--bench").collect();
+    let steps: u64 = args.first().and_then(|s| s.parse().ok()).unwrap_or(1_000);
+    let rounds: usize = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(5);
+    println!("{:<20} {:>9} {:>9} {:>16}", "settling 20 ms", "wall [s]", "contacts", "x frictionless");
+    let mut settling = Vec::new();
+    for &(name, material, contact) in [VARIANTS[0], VARIANTS[VARIANTS.len() - 1]].iter() {
+        let mut sim = Simulation::new(&variant(material, contact), RunOptions::default()).expect("valid start");
+        let start = Instant::now();
+        sim.advance_to(0.02).expect("stable");
+        let wall = start.elapsed().as_secs_f64();
+        let base = *settling.first().unwrap_or(&wall);
+        println!("{name:<20} {wall:>9.2} {:>9} {:>16.2}", sim.last_stats.touching, wall / base);
+        settling.push(wall);
+    }
+    let mut bed = Simulation::new(&variant("", ""), RunOptions::default()).expect("valid start");
+    bed.advance_to(0.04).expect("stable");
+    let slots = bed.particles.slots_by_id(bed.initial_count);
+    println!("settled bed: {} particles, {} contact entries", bed.particles.len(), bed.last_stats.touching);
+    let mut sims: Vec<Simulation> = VARIANTS
+        .iter()
+        .map(|(_, material, contact)| {
+            let mut sim = Simulation::new(&variant(material, contact), RunOptions::default()).expect("valid start");
+            let p = &mut sim.particles;
+            for k in 0..p.len() {
+                let from = slots[p.id[k] as usize].expect("no particle is lost");
+                p.position[k] = bed.particles.position[from];
+                p.position_low[k] = bed.particles.position_low[from];
+                p.velocity[k] = Vec3::zeros();
+            }
+            sim.rebuild_neighbors();
+            sim.compute_forces(0.0);
+            sim
+        })
+        .collect();
+    let mut walls = vec![Vec::new(); VARIANTS.len()];
+    for _ in 0..rounds {
+        for (sim, wall) in sims.iter_mut().zip(&mut walls) {
+            let start = Instant::now();
+            for _ in 0..steps {
+                sim.step(f64::INFINITY).expect("stable");
+            }
+            wall.push(start.elapsed().as_secs_f64());
+        }
+    }
+    let median = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    println!("{:<20} {:>13} {:>9} {:>16}", "laws", "Mpart-step/s", "contacts", "x frictionless");
+    for ((name, _, _), (sim, wall)) in VARIANTS.iter().zip(sims.iter().zip(&walls)) {
+        let rate = sim.particles.len() as f64 * steps as f64 / median(wall.clone()) / 1e6;
+        let ratio = median(wall.iter().zip(&walls[0]).map(|(w, b)| w / b).collect());
+        println!("{name:<20} {rate:>13.2} {:>9} {ratio:>16.2}", sim.last_stats.touching);
+    }
+}
