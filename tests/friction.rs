@@ -481,3 +481,40 @@ output_interval = 0.01
     assert!(loaded > 10, "the pile must load its springs");
     assert_eq!(before, after);
 }
+
+/// A sphere spinning in fluid at rest (no gravity, no contact) slows under
+/// the Stokes torque 8 pi mu r^3 omega as omega0 exp(-t / tau_r), with
+/// tau_r = I / (8 pi mu r^3) = 0.3 m / (6 pi mu r): the flow is integrated
+/// exactly, so the match is to round-off (1e-12 relative) at any step.
+#[test]
+fn spin_decays_exactly_under_the_stokes_torque() {
+    let text = r#"
+gravity = [0.0, 0.0, 0.0]
+[domain]
+min = [0.0, 0.0, 0.0]
+max = [1.0e-3, 1.0e-3, 1.0e-3]
+[fluid]
+viscosity = 1.0e-3
+[[material]]
+name = "glass"
+density = 2500.0
+modulus = 1.0e9
+[[particles]]
+layout = "explicit"
+material = "glass"
+diameter = 1.0e-4
+positions = [[5.0e-4, 5.0e-4, 5.0e-4]]
+angular_velocities = [[30.0, -40.0, 120.0]]
+[run]
+end_time = 1.0
+output_interval = 1.0e-3
+"#;
+    let mut sim = simulation(text);
+    let r: f64 = 5.0e-5;
+    let tau = 2500.0 * 4.0 / 3.0 * std::f64::consts::PI * r.powi(3) / (6.0 * std::f64::consts::PI * 1.0e-3 * r);
+    run_to(&mut sim, 2e-3, |_| {});
+    let expected = Vec3::new(30.0, -40.0, 120.0) * (-sim.time / (0.3 * tau)).exp();
+    let error = (sim.particles.angular_velocity[0] - expected).norm() / expected.norm();
+    println!("spin after {:.3e} s ({:.1} tau_r): relative error {error:.3e}", sim.time, sim.time / (0.3 * tau));
+    assert!(error < 1e-12, "spin off by {error:.3e}");
+}
