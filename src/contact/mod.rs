@@ -275,6 +275,8 @@ pub struct ContactModel {
     next_force: Vec<Vec3>,
     /// The new torques (rotating runs), swapped likewise.
     next_torque: Vec<Vec3>,
+    /// Scratch of the full loop: each particle's [`Motion`].
+    motion: Vec<Motion>,
     /// Per task of the force loop, the reactions it owes to other tasks'
     /// slots (kept to reuse their allocations).
     spills: Vec<Vec<Reaction>>,
@@ -319,6 +321,7 @@ impl ContactModel {
             reach,
             next_force: Vec::new(),
             next_torque: Vec::new(),
+            motion: Vec::new(),
             spills: Vec::new(),
         }
     }
@@ -427,7 +430,8 @@ impl ContactModel {
             evaluation: self.evaluation,
             reach: self.reach,
         };
-        let out = Out { force: &mut next, torque: &mut next_torque, pairs: &mut self.history.states };
+        let out =
+            Out { force: &mut next, torque: &mut next_torque, pairs: &mut self.history.states, motion: &mut self.motion };
         let stats = kernel(&self.table, particles, out, &mut self.spills, neighbors, domain, step);
         std::mem::swap(&mut particles.force, &mut next);
         self.next_force = next;
@@ -444,6 +448,20 @@ struct Out<'a> {
     force: &'a mut [Vec3],
     torque: &'a mut [Vec3],
     pairs: &'a mut [ContactState],
+    motion: &'a mut Vec<Motion>,
+}
+
+/// A particle's velocities as the full loop's laws see them, computed once
+/// per step rather than at each of its contacts.
+#[derive(Debug, Clone, Copy, Default)]
+struct Motion {
+    /// Velocity after the coming half kick, less the rest velocity, m/s
+    /// (for the dashpots; see [`ContactModel::compute`]).
+    predicted: Vec3,
+    /// Mean velocity over the last drift, m/s (for the springs).
+    drift: Vec3,
+    /// Angular velocity after the coming half kick, rad/s.
+    spin_predicted: Vec3,
 }
 
 /// One touching contact, seen from particle `i`.
@@ -766,7 +784,8 @@ struct Loop<'a> {
     /// and the previous torques (N m).
     spin: &'a [Vec3],
     inv_inertia: &'a [f64],
-    torque: &'a [Vec3],
+    /// Full loop: each particle's [`Motion`] for this step.
+    motion: &'a [Motion],
     step: Step<'a>,
     /// dt^2 / 12 = half^2 / 3: the rest velocity is -g dt^2 / (12 tau).
     rest_factor: f64,
@@ -783,33 +802,6 @@ impl Loop<'_> {
         } else {
             self.velocity[k]
         }
-    }
-
-    /// Mean velocity of slot `k` over the last drift: its end velocity less
-    /// what gravity added in the second half (exact without drag; with drag
-    /// the rest-velocity term keeps a resting particle at zero).
-    #[inline(always)]
-    fn drift_velocity(&self, k: usize) -> Vec3 {
-        self.velocities::<Undamped>(k).1
-    }
-
-    /// The velocity of slot `k` as damping laws see it and its mean over
-    /// the last drift, sharing the rest-velocity term.
-    #[inline(always)]
-    fn velocities<D: NormalDamping>(&self, k: usize) -> (Vec3, Vec3) {
-        let g = self.step.gravity[self.material[k] as usize];
-        let rest = self.rest_factor / self.relaxation_time[k];
-        let v = self.velocity[k];
-        let drift = v - g * (self.step.half_step - rest);
-        let predicted =
-            if D::ACTIVE { v + self.force[k] * (self.inv_mass[k] * self.step.half_step) + g * rest } else { v };
-        (predicted, drift)
-    }
-
-    /// Angular velocity of slot `k` after the coming half kick, rad/s.
-    #[inline(always)]
-    fn spin_predicted(&self, k: usize) -> Vec3 {
-        self.spin[k] + self.torque[k] * (self.inv_inertia[k] * self.step.half_step)
     }
 
     /// 1 / (I + m r^2) of slot `k`, 1/(kg m^2): for a sphere I = 2/5 m r^2,
@@ -964,11 +956,11 @@ impl Loop<'_> {
             return Vec3::zeros();
         }
         let (ri, rj, mi, mj) = (self.radius[i], self.radius[j], self.material[i], self.material[j]);
-        let ((predicted_i, drift_i), (predicted_j, drift_j)) = (self.velocities::<D>(i), self.velocities::<D>(j));
+        let (motion_i, motion_j) = (self.motion[i], self.motion[j]);
         let touch = Touch {
             overlap: h,
             unit: n * (1.0 / dist),
-            relative_velocity: predicted_i - predicted_j,
+            relative_velocity: motion_i.predicted - motion_j.predicted,
             reduced_radius: ri * rj / rsum,
             inv_reduced_mass: self.inv_mass[i] + self.inv_mass[j],
             modulus: self.table.modulus(mi, mj),
@@ -976,9 +968,9 @@ impl Loop<'_> {
             smaller_diameter: 2.0 * ri.min(rj),
         };
         let rough = Rough {
-            drift_velocity: drift_i - drift_j,
+            drift_velocity: motion_i.drift - motion_j.drift,
             spin: [self.spin[i], self.spin[j]],
-            spin_predicted: [self.spin_predicted(i), self.spin_predicted(j)],
+            spin_predicted: [motion_i.spin_predicted, motion_j.spin_predicted],
             lever: [ri - 0.5 * h, rj - 0.5 * h],
             inv_moments: [self.inv_rolling_moment(i), self.inv_rolling_moment(j)],
             surface: self.table.surface(mi, mj),
@@ -1058,9 +1050,9 @@ impl Loop<'_> {
             let (fw, approach) = if FULL {
                 let state = &mut span.walls[k * self.walls.len() + w];
                 let rough = Rough {
-                    drift_velocity: self.drift_velocity(i),
+                    drift_velocity: self.motion[i].drift,
                     spin: [self.spin[i], Vec3::zeros()],
-                    spin_predicted: [self.spin_predicted(i), Vec3::zeros()],
+                    spin_predicted: [self.motion[i].spin_predicted, Vec3::zeros()],
                     // The contact point lies on the wall plane.
                     lever: [ri + gap, 0.0],
                     inv_moments: [self.inv_rolling_moment(i), 0.0],
@@ -1116,6 +1108,27 @@ fn forces<D: NormalDamping, const TRACK_GAPS: bool, const FULL: bool>(
         wall_contacts,
         ..
     } = p;
+    let Out { force: out, torque: out_torque, pairs, motion } = out;
+    let rest_factor = step.half_step * step.half_step / 3.0;
+    if FULL {
+        let one = |k: usize| {
+            let g = step.gravity[material[k] as usize];
+            let rest = rest_factor / relaxation_time[k];
+            let v = velocity[k];
+            let kick = step.half_step;
+            Motion {
+                predicted: if D::ACTIVE { v + force[k] * (inv_mass[k] * kick) + g * rest } else { v },
+                drift: v - g * (kick - rest),
+                spin_predicted: angular_velocity[k] + torque[k] * (inv_inertia[k] * kick),
+            }
+        };
+        motion.resize(velocity.len(), Motion::default());
+        if step.parallel {
+            motion.par_iter_mut().enumerate().for_each(|(k, m)| *m = one(k));
+        } else {
+            motion.iter_mut().enumerate().for_each(|(k, m)| *m = one(k));
+        }
+    }
     let run = Loop {
         table,
         neighbors,
@@ -1132,12 +1145,11 @@ fn forces<D: NormalDamping, const TRACK_GAPS: bool, const FULL: bool>(
         force,
         spin: angular_velocity,
         inv_inertia,
-        torque,
+        motion,
         step,
-        rest_factor: step.half_step * step.half_step / 3.0,
+        rest_factor,
     };
     let walls = domain.walls.len();
-    let Out { force: out, torque: out_torque, pairs } = out;
     let stats = if step.parallel {
         let n = out.len();
         let tasks = n.div_ceil(CHUNK).max(1);
