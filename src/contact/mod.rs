@@ -430,8 +430,12 @@ impl ContactModel {
             evaluation: self.evaluation,
             reach: self.reach,
         };
-        let out =
-            Out { force: &mut next, torque: &mut next_torque, pairs: &mut self.history.states, motion: &mut self.motion };
+        let out = Out {
+            force: &mut next,
+            torque: &mut next_torque,
+            pairs: &mut self.history.states,
+            motion: &mut self.motion,
+        };
         let stats = kernel(&self.table, particles, out, &mut self.spills, neighbors, domain, step);
         std::mem::swap(&mut particles.force, &mut next);
         self.next_force = next;
