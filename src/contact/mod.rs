@@ -331,12 +331,6 @@ impl ContactModel {
         self.laws.any()
     }
 
-    /// The largest distance (m) by which a made contact can outlast
-    /// touching (JKR's separation; 0 otherwise).
-    pub fn reach(&self) -> f64 {
-        self.reach
-    }
-
     /// Human-readable list of the laws in use.
     pub fn describe(&self) -> String {
         let mut laws = vec![match self.damping {
@@ -911,21 +905,23 @@ impl Loop<'_> {
         if h <= 0.0 {
             return Vec3::zeros();
         }
-        let touch = self.pair_touch::<D>(i, j, n, h, dist, rsum);
+        let touch = self.pair_touch(i, j, n, h, dist, rsum, self.predicted::<D>(i) - self.predicted::<D>(j));
         let (fij, approach) = contact_force::<D, TRACK_GAPS>(&touch, 2, i, stats);
         stamp_first_contact(&mut span.first_contact[i - span.start], self.step.time, h, approach);
         self.react(span, j, fij, Vec3::zeros(), h, approach);
         fij
     }
 
-    /// The [`Touch`] of the pair `i`, `j` at overlap `h` and distance `dist` (m).
+    /// The [`Touch`] of the pair `i`, `j` at overlap `h` and distance `dist`
+    /// (m), whose velocities as the dashpots see them differ by `relative_velocity`.
+    #[allow(clippy::too_many_arguments)]
     #[inline(always)]
-    fn pair_touch<D: NormalDamping>(&self, i: usize, j: usize, n: &Vec3, h: f64, dist: f64, rsum: f64) -> Touch {
+    fn pair_touch(&self, i: usize, j: usize, n: &Vec3, h: f64, dist: f64, rsum: f64, relative_velocity: Vec3) -> Touch {
         let (ri, rj, mi, mj) = (self.radius[i], self.radius[j], self.material[i], self.material[j]);
         Touch {
             overlap: h,
             unit: n / dist,
-            relative_velocity: self.predicted::<D>(i) - self.predicted::<D>(j),
+            relative_velocity,
             reduced_radius: ri * rj / rsum,
             inv_reduced_mass: self.inv_mass[i] + self.inv_mass[j],
             modulus: self.table.modulus(mi, mj),
@@ -961,16 +957,7 @@ impl Loop<'_> {
         }
         let (ri, rj, mi, mj) = (self.radius[i], self.radius[j], self.material[i], self.material[j]);
         let (motion_i, motion_j) = (self.motion[i], self.motion[j]);
-        let touch = Touch {
-            overlap: h,
-            unit: n * (1.0 / dist),
-            relative_velocity: motion_i.predicted - motion_j.predicted,
-            reduced_radius: ri * rj / rsum,
-            inv_reduced_mass: self.inv_mass[i] + self.inv_mass[j],
-            modulus: self.table.modulus(mi, mj),
-            alpha: self.table.alpha[mi as usize * self.table.materials + mj as usize],
-            smaller_diameter: 2.0 * ri.min(rj),
-        };
+        let touch = self.pair_touch(i, j, n, h, dist, rsum, motion_i.predicted - motion_j.predicted);
         let rough = Rough {
             drift_velocity: motion_i.drift - motion_j.drift,
             spin: [self.spin[i], self.spin[j]],
