@@ -136,6 +136,12 @@ pub struct Fluid {
     response: [Vec<f64>; 3],
     /// Momentum taken ahead by the implicit response, per face node, N s.
     advance: [Vec<f64>; 3],
+    /// Per face node, m^3 s / kg: how fast the solid volume flux answers a
+    /// pressure gradient over the coming interval (see [`Fluid::project`]).
+    solid_mobility: [Vec<f64>; 3],
+    /// Per cell: porosity change rate booked ahead for the coming interval
+    /// (the solid's answer to the last pressure), 1/s.
+    booked_rate: Vec<f64>,
     /// Force per unit volume on fluid and particles alike that balances
     /// the suspension's weight along periodic axes, N/m^3.
     pub body_force: Vec3,
@@ -231,6 +237,8 @@ impl Fluid {
             previous_face_porosity: nodes.map(|n| vec![1.0; n]),
             response: nodes.map(|n| vec![0.0; n]),
             advance: nodes.map(|n| vec![0.0; n]),
+            solid_mobility: nodes.map(|n| vec![0.0; n]),
+            booked_rate: vec![0.0; cells],
             body_force,
             self_mobility,
             components,
@@ -483,8 +491,8 @@ impl Fluid {
 
         // Momentum the particles took (spread back), and their response.
         let mut taken: [Vec<f64>; 3] = self.velocity.clone().map(|v| vec![0.0; v.len()]);
-        for r in &mut self.response {
-            r.iter_mut().for_each(|b| *b = 0.0);
+        for field in self.response.iter_mut().chain(&mut self.solid_mobility) {
+            field.iter_mut().for_each(|b| *b = 0.0);
         }
         for k in 0..p.len() {
             let s = stencils(&self.grid, &p.position[k]);
@@ -498,9 +506,20 @@ impl Fluid {
             let rate = dt * factor / p.relaxation_time[k];
             let held = p.inv_mass[k] == 0.0 || touching.get(k).copied().unwrap_or(false);
             let response = p.mass[k] * if held { rate } else { -(-rate).exp_m1() };
+            // A constant force F changes a free particle's mean velocity
+            // over the interval by F (relax / m) (1 - relax (1 - e^(-dt/relax)) / dt)
+            // (held ones are booked as free, see `project`).
+            let mobility = if p.inv_mass[k] == 0.0 {
+                0.0
+            } else {
+                let relax = p.relaxation_time[k] / factor;
+                relax * p.inv_mass[k] * (1.0 + relax * (-dt / relax).exp_m1() / dt)
+            };
+            let v = volume(p.radius[k]);
             for a in 0..3 {
                 deposit(&s.faces[a], &mut taken[a], p.drag_impulse[k][a]);
                 deposit(&s.faces[a], &mut self.response[a], response);
+                deposit(&s.faces[a], &mut self.solid_mobility[a], v * v * mobility);
             }
             p.drag_impulse[k] = Vec3::zeros();
         }
@@ -816,8 +835,55 @@ impl Fluid {
             .collect()
     }
 
-    /// Projection: -div(kappa grad p) = -(div(eps u*) + d eps/dt), then
-    /// eps u = eps u* - kappa grad p.
+    /// Solid mobility K_s of face node `n` of lattice `b` (m^3 s / kg): the
+    /// solid volume flux of the coming interval changes by -K_s grad p as
+    /// the particles answer the pressure-gradient force -V grad p. Zero on
+    /// boundary faces, which no particle crosses.
+    fn solid_kappa(&self, b: usize, n: usize) -> f64 {
+        if !matches!(self.face_cells(b, n), (Some(_), Some(_))) {
+            return 0.0;
+        }
+        self.solid_mobility[b][n] / self.grid.node_volume(Lattice::Faces(b), n)
+    }
+
+    /// Porosity change rate per cell (1/s) with which the solid answers the
+    /// current pressure over the coming interval: div(K_s grad p) with the
+    /// sign of d eps/dt (solid leaves a cell of high pressure).
+    fn solid_response_rate(&self) -> Vec<f64> {
+        (0..self.grid.cell_count())
+            .map(|c| {
+                (0..3)
+                    .map(|b| {
+                        let (m, q) = self.cell_faces(c, b);
+                        let flux = |n: usize| -self.solid_kappa(b, n) * self.gradient_to_face(b, n, |_| 0.0);
+                        (flux(q) - flux(m)) / self.grid.spacing[b]
+                    })
+                    .sum()
+            })
+            .collect()
+    }
+
+    /// Projection: -div((kappa + K_s) grad p) = -(div(eps u*) + d eps/dt
+    /// - booked rate), then eps u = eps u* - kappa grad p.
+    ///
+    /// The particles feel this pressure only over the coming interval, and
+    /// the porosity change they answer it with reaches the continuity
+    /// equation one step later. In a dense bed that lag has a gain of about
+    /// (1 - eps)^2 / eps^2 per step (the pressure-gradient force against the
+    /// particles' drag): above 1 (eps < 1/2) an explicit exchange flips the
+    /// pressure's sign each step and grows. So the solid's answer is booked
+    /// ahead, as the momentum response is: the pressure is solved with the
+    /// solid mobility K_s beside the fluid's, and the rate div(K_s grad p)
+    /// it implies is taken back from the next step's measured porosity
+    /// change. Continuity holds exactly for the booked porosity, which
+    /// differs from the particles' by one step's rate; in a steady state the
+    /// two bookings cancel and the solution is unchanged. Held particles are
+    /// booked as free. The drag towards the fluid that the pressure moves is
+    /// implicit in the predictor's response already (booking it here as well
+    /// made `cases/sedimentation.toml` less stable, not more).
+    ///
+    /// Without particles or with fixed ones K_s = 0 and this is the plain
+    /// projection.
     fn project(&mut self, par: Par) -> Result<(), SolveFailure> {
         let cells = self.grid.cell_count();
         let mut values = vec![0.0; self.pressure_matrix.values_mut().len()];
@@ -826,13 +892,14 @@ impl Fluid {
                 let h2 = self.grid.spacing[b].powi(2);
                 let (m, q) = self.cell_faces(c, b);
                 for (face, other) in [(m, self.face_cells(b, m).0), (q, self.face_cells(b, q).1)] {
-                    let kappa = self.kappa(b, face) / h2;
                     match other {
                         Some(o) => {
+                            let kappa = (self.kappa(b, face) + self.solid_kappa(b, face)) / h2;
                             values[self.pressure_matrix.diagonal_entry(c)] += kappa;
                             values[self.pressure_matrix.entry(c, o)] -= kappa;
                         }
                         None => {
+                            let kappa = self.kappa(b, face) / h2;
                             let side = usize::from(face == q);
                             if self.grid.faces[b][side] == FluidFace::Outflow {
                                 values[self.pressure_matrix.diagonal_entry(c)] +=
@@ -863,8 +930,8 @@ impl Fluid {
             }
         }
         let residual = self.continuity_residual();
-        let before = residual.iter().map(|r| r * r).sum::<f64>().sqrt();
-        let mut rhs: Vec<f64> = residual.iter().map(|r| -r).collect();
+        let mut rhs: Vec<f64> = residual.iter().zip(&self.booked_rate).map(|(r, booked)| booked - r).collect();
+        let before = rhs.iter().map(|r| r * r).sum::<f64>().sqrt();
         if !self.anchored {
             // Closed or periodic: p is fixed up to a constant, which cell 0
             // anchors (A_00 doubled keeps every exact solution of the
@@ -888,7 +955,11 @@ impl Fluid {
             }
         }
         self.outflow_volume += self.settings.time_step * self.outflow_rate();
-        let residual = self.continuity_residual();
+        let booked = self.solid_response_rate();
+        let residual: Vec<f64> = (self.continuity_residual().iter().zip(&booked).zip(&self.booked_rate))
+            .map(|((r, now), before)| r + now - before)
+            .collect();
+        self.booked_rate = booked;
         let divergence = residual.iter().fold(0.0f64, |m, r| m.max(r.abs()));
         let after = residual.iter().map(|r| r * r).sum::<f64>().sqrt();
         let max_speed = self.velocity.iter().flatten().fold(0.0f64, |m, u| m.max(u.abs()));
