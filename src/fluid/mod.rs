@@ -19,8 +19,9 @@
 //! the fluid treats their response implicitly: over a step dt a particle's
 //! drag impulse grows with the fluid velocity at the rate
 //! B = m (1 - e^(-dt f / tau)) <= m, which the predictor carries on its
-//! diagonal. The momentum that this takes ahead of time is booked and
-//! handed back in the next step, so the exchange stays exactly
+//! diagonal (a particle held in a packing resists as m f dt / tau). The
+//! drag so charged ahead is booked and refunded in the next step against
+//! the impulse the particles really took, so the exchange stays exactly
 //! momentum-conserving ([`Fluid::momentum_in_transit`]).
 
 // The lattice loops index several parallel arrays (velocity, porosity,
@@ -134,14 +135,13 @@ pub struct Fluid {
     previous_face_porosity: [Vec<f64>; 3],
     /// Particle response B per face node for the coming step, kg.
     response: [Vec<f64>; 3],
+    /// The part of `response` from held particles (in a packing or fixed), kg.
+    held_response: [Vec<f64>; 3],
+    /// Sum of B v over the held particles at each face node (v their
+    /// velocity at the exchange), N s.
+    held_momentum: [Vec<f64>; 3],
     /// Momentum taken ahead by the implicit response, per face node, N s.
     advance: [Vec<f64>; 3],
-    /// Per face node, m^3 s / kg: how fast the solid volume flux answers a
-    /// pressure gradient over the coming interval (see [`Fluid::project`]).
-    solid_mobility: [Vec<f64>; 3],
-    /// Per cell: porosity change rate booked ahead for the coming interval
-    /// (the solid's answer to the last pressure), 1/s.
-    booked_rate: Vec<f64>,
     /// Force per unit volume on fluid and particles alike that balances
     /// the suspension's weight along periodic axes, N/m^3.
     pub body_force: Vec3,
@@ -236,9 +236,9 @@ impl Fluid {
             face_porosity: nodes.map(|n| vec![1.0; n]),
             previous_face_porosity: nodes.map(|n| vec![1.0; n]),
             response: nodes.map(|n| vec![0.0; n]),
+            held_response: nodes.map(|n| vec![0.0; n]),
+            held_momentum: nodes.map(|n| vec![0.0; n]),
             advance: nodes.map(|n| vec![0.0; n]),
-            solid_mobility: nodes.map(|n| vec![0.0; n]),
-            booked_rate: vec![0.0; cells],
             body_force,
             self_mobility,
             components,
@@ -479,8 +479,9 @@ impl Fluid {
     /// The fluid step at the end of an interval: takes the particles' drag
     /// impulses, advances the fluid, and hands the particles their fluid
     /// velocity, pressure force and drag factor for the next interval.
-    /// `touching[k]`: whether slot k is in contact (held in a packing).
-    pub fn exchange(&mut self, p: &mut Particles, touching: &[bool], par: Par) -> Result<ExchangeReport, SolveFailure> {
+    /// `held[k]`: whether slot k is held in a packing (its contacts, not its
+    /// drag, set its motion over the coming step).
+    pub fn exchange(&mut self, p: &mut Particles, held: &[bool], par: Par) -> Result<ExchangeReport, SolveFailure> {
         let dt = self.settings.time_step;
         let clock = Instant::now();
         std::mem::swap(&mut self.previous_porosity, &mut self.porosity);
@@ -491,7 +492,7 @@ impl Fluid {
 
         // Momentum the particles took (spread back), and their response.
         let mut taken: [Vec<f64>; 3] = self.velocity.clone().map(|v| vec![0.0; v.len()]);
-        for field in self.response.iter_mut().chain(&mut self.solid_mobility) {
+        for field in self.response.iter_mut().chain(&mut self.held_response).chain(&mut self.held_momentum) {
             field.iter_mut().for_each(|b| *b = 0.0);
         }
         for k in 0..p.len() {
@@ -504,22 +505,15 @@ impl Fluid {
             // m f dt / tau. Taking too little here would hand the rest back
             // explicitly, unstable in beds; too much only slows transients.
             let rate = dt * factor / p.relaxation_time[k];
-            let held = p.inv_mass[k] == 0.0 || touching.get(k).copied().unwrap_or(false);
+            let held = p.inv_mass[k] == 0.0 || held.get(k).copied().unwrap_or(false);
             let response = p.mass[k] * if held { rate } else { -(-rate).exp_m1() };
-            // A constant force F changes a free particle's mean velocity
-            // over the interval by F (relax / m) (1 - relax (1 - e^(-dt/relax)) / dt)
-            // (held ones are booked as free, see `project`).
-            let mobility = if p.inv_mass[k] == 0.0 {
-                0.0
-            } else {
-                let relax = p.relaxation_time[k] / factor;
-                relax * p.inv_mass[k] * (1.0 + relax * (-dt / relax).exp_m1() / dt)
-            };
-            let v = volume(p.radius[k]);
             for a in 0..3 {
                 deposit(&s.faces[a], &mut taken[a], p.drag_impulse[k][a]);
                 deposit(&s.faces[a], &mut self.response[a], response);
-                deposit(&s.faces[a], &mut self.solid_mobility[a], v * v * mobility);
+                if held {
+                    deposit(&s.faces[a], &mut self.held_response[a], response);
+                    deposit(&s.faces[a], &mut self.held_momentum[a], response * p.velocity[k][a]);
+                }
             }
             p.drag_impulse[k] = Vec3::zeros();
         }
@@ -535,7 +529,8 @@ impl Fluid {
                 *adv = if self.components[a].unknown_of[n] == u32::MAX {
                     0.0
                 } else {
-                    self.response[a][n] * (self.velocity[a][n] - old_velocity[a][n])
+                    let free = self.response[a][n] - self.held_response[a][n];
+                    self.response[a][n] * self.velocity[a][n] - free * old_velocity[a][n] - self.held_momentum[a][n]
                 };
             }
         }
@@ -587,8 +582,16 @@ impl Fluid {
         f / (1.0 - screen * alpha * f).max(0.5)
     }
 
-    /// Momentum predictor: (F' + B) u* - dt mu V L u* = F u + B u - taken +
-    /// advance + dt eps V (body force - grad p_old). Keeping the old
+    /// Momentum predictor: (F' + B) u* - dt mu V L u* = F u + B_free u +
+    /// sum(B_held v) - taken + advance + dt eps V (body force - grad p_old).
+    /// The coming step's drag is charged now, at the new velocity, and
+    /// refunded (`advance`) when the next step subtracts the impulse the
+    /// particles really took: for a free particle, which follows the fluid,
+    /// its change B (u* - u); for a held one, which stays, all of it,
+    /// B (u* - v). Charging a held particle only the change would leave the
+    /// drag of the old velocity explicit: in a bed, where B dominates, that
+    /// makes u_new = v + (u - u_old), an undamped oscillation of period six
+    /// steps, which the particles' lag made grow until the bed blew up. Keeping the old
     /// pressure gradient here (incremental pressure correction) makes a
     /// steady state the exact discrete steady flow, whatever the step; the
     /// non-incremental form would smear the pressure over sqrt(dt mu / rho).
@@ -613,7 +616,8 @@ impl Fluid {
                 comp.matrix.values_mut()[diag] += inertia_new + b;
                 let u = self.velocity[a][n];
                 let eps = self.face_porosity[a][n];
-                rhs[row] = (inertia_old + b) * u - taken[a][n]
+                let free = b - self.held_response[a][n];
+                rhs[row] = (inertia_old + free) * u + self.held_momentum[a][n] - taken[a][n]
                     + self.advance[a][n]
                     + dt * eps * v * (self.body_force[a] - gradient[n])
                     - convection.get(n).map_or(0.0, |c| dt * rho * v * c)
@@ -835,55 +839,8 @@ impl Fluid {
             .collect()
     }
 
-    /// Solid mobility K_s of face node `n` of lattice `b` (m^3 s / kg): the
-    /// solid volume flux of the coming interval changes by -K_s grad p as
-    /// the particles answer the pressure-gradient force -V grad p. Zero on
-    /// boundary faces, which no particle crosses.
-    fn solid_kappa(&self, b: usize, n: usize) -> f64 {
-        if !matches!(self.face_cells(b, n), (Some(_), Some(_))) {
-            return 0.0;
-        }
-        self.solid_mobility[b][n] / self.grid.node_volume(Lattice::Faces(b), n)
-    }
-
-    /// Porosity change rate per cell (1/s) with which the solid answers the
-    /// current pressure over the coming interval: div(K_s grad p) with the
-    /// sign of d eps/dt (solid leaves a cell of high pressure).
-    fn solid_response_rate(&self) -> Vec<f64> {
-        (0..self.grid.cell_count())
-            .map(|c| {
-                (0..3)
-                    .map(|b| {
-                        let (m, q) = self.cell_faces(c, b);
-                        let flux = |n: usize| -self.solid_kappa(b, n) * self.gradient_to_face(b, n, |_| 0.0);
-                        (flux(q) - flux(m)) / self.grid.spacing[b]
-                    })
-                    .sum()
-            })
-            .collect()
-    }
-
-    /// Projection: -div((kappa + K_s) grad p) = -(div(eps u*) + d eps/dt
-    /// - booked rate), then eps u = eps u* - kappa grad p.
-    ///
-    /// The particles feel this pressure only over the coming interval, and
-    /// the porosity change they answer it with reaches the continuity
-    /// equation one step later. In a dense bed that lag has a gain of about
-    /// (1 - eps)^2 / eps^2 per step (the pressure-gradient force against the
-    /// particles' drag): above 1 (eps < 1/2) an explicit exchange flips the
-    /// pressure's sign each step and grows. So the solid's answer is booked
-    /// ahead, as the momentum response is: the pressure is solved with the
-    /// solid mobility K_s beside the fluid's, and the rate div(K_s grad p)
-    /// it implies is taken back from the next step's measured porosity
-    /// change. Continuity holds exactly for the booked porosity, which
-    /// differs from the particles' by one step's rate; in a steady state the
-    /// two bookings cancel and the solution is unchanged. Held particles are
-    /// booked as free. The drag towards the fluid that the pressure moves is
-    /// implicit in the predictor's response already (booking it here as well
-    /// made `cases/sedimentation.toml` less stable, not more).
-    ///
-    /// Without particles or with fixed ones K_s = 0 and this is the plain
-    /// projection.
+    /// Projection: -div(kappa grad p) = -(div(eps u*) + d eps/dt), then
+    /// eps u = eps u* - kappa grad p.
     fn project(&mut self, par: Par) -> Result<(), SolveFailure> {
         let cells = self.grid.cell_count();
         let mut values = vec![0.0; self.pressure_matrix.values_mut().len()];
@@ -892,14 +849,13 @@ impl Fluid {
                 let h2 = self.grid.spacing[b].powi(2);
                 let (m, q) = self.cell_faces(c, b);
                 for (face, other) in [(m, self.face_cells(b, m).0), (q, self.face_cells(b, q).1)] {
+                    let kappa = self.kappa(b, face) / h2;
                     match other {
                         Some(o) => {
-                            let kappa = (self.kappa(b, face) + self.solid_kappa(b, face)) / h2;
                             values[self.pressure_matrix.diagonal_entry(c)] += kappa;
                             values[self.pressure_matrix.entry(c, o)] -= kappa;
                         }
                         None => {
-                            let kappa = self.kappa(b, face) / h2;
                             let side = usize::from(face == q);
                             if self.grid.faces[b][side] == FluidFace::Outflow {
                                 values[self.pressure_matrix.diagonal_entry(c)] +=
@@ -930,8 +886,8 @@ impl Fluid {
             }
         }
         let residual = self.continuity_residual();
-        let mut rhs: Vec<f64> = residual.iter().zip(&self.booked_rate).map(|(r, booked)| booked - r).collect();
-        let before = rhs.iter().map(|r| r * r).sum::<f64>().sqrt();
+        let before = residual.iter().map(|r| r * r).sum::<f64>().sqrt();
+        let mut rhs: Vec<f64> = residual.iter().map(|r| -r).collect();
         if !self.anchored {
             // Closed or periodic: p is fixed up to a constant, which cell 0
             // anchors (A_00 doubled keeps every exact solution of the
@@ -955,11 +911,7 @@ impl Fluid {
             }
         }
         self.outflow_volume += self.settings.time_step * self.outflow_rate();
-        let booked = self.solid_response_rate();
-        let residual: Vec<f64> = (self.continuity_residual().iter().zip(&booked).zip(&self.booked_rate))
-            .map(|((r, now), before)| r + now - before)
-            .collect();
-        self.booked_rate = booked;
+        let residual = self.continuity_residual();
         let divergence = residual.iter().fold(0.0f64, |m, r| m.max(r.abs()));
         let after = residual.iter().map(|r| r * r).sum::<f64>().sqrt();
         let max_speed = self.velocity.iter().flatten().fold(0.0f64, |m, u| m.max(u.abs()));
