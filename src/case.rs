@@ -535,6 +535,42 @@ fn default_cake_solid_fraction() -> f64 {
     0.3
 }
 
+/// `[feed]`: particles carried in with the inflow through the z_max face at
+/// a solid fraction of the fed suspension, so a filter cake can grow beyond
+/// the initial load. They are placed at random free places in a slab under
+/// the face, moving with the inflow.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FeedSpec {
+    /// Material name.
+    pub material: String,
+    /// Size distribution.
+    pub size: SizeSpec,
+    /// Solid volume fraction of the fed suspension: the feed brings
+    /// solid_fraction * fluid.inflow_velocity * (box cross-section) m^3/s
+    /// (in decoupled runs too, where the fluid stays at rest).
+    pub solid_fraction: f64,
+    /// Thickness of the insertion slab under the z_max face, m (default two
+    /// largest diameters).
+    pub slab: Option<f64>,
+    /// Time at which the feed stops, s (default: it runs to the end).
+    pub until: Option<f64>,
+    /// Seed of the sizes and places.
+    #[serde(default)]
+    pub seed: u64,
+}
+
+impl SizeSpec {
+    /// Largest diameter the distribution can give, m.
+    pub fn largest(&self) -> f64 {
+        match *self {
+            SizeSpec::Monodisperse { diameter } => diameter,
+            SizeSpec::Uniform { max, .. } => max,
+            SizeSpec::LogNormal { median, max, .. } => max.unwrap_or(10.0 * median),
+        }
+    }
+}
+
 /// The case file as written.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -567,6 +603,8 @@ pub struct CaseFile {
     /// Per-pair coefficients.
     #[serde(default)]
     pub pair: Vec<PairSpec>,
+    /// A continuous particle feed through the inflow face.
+    pub feed: Option<FeedSpec>,
 }
 
 fn default_gravity() -> [f64; 3] {
@@ -768,6 +806,62 @@ fn validate_filter(c: &CaseFile, filter: &FilterSpec) -> Result<(), CaseError> {
     Ok(())
 }
 
+fn validate_feed(c: &CaseFile, feed: &FeedSpec) -> Result<(), CaseError> {
+    let Some(material) = c.material.iter().find(|m| m.name == feed.material) else {
+        return Err(CaseError::new(
+            "feed.material",
+            format!("unknown material `{}`", feed.material),
+            "name one of the [[material]] tables",
+        ));
+    };
+    if material.fixed {
+        return Err(CaseError::new(
+            "feed.material",
+            format!("material `{}` is fixed, so fed particles would hang where they enter", feed.material),
+            "feed a material that is not fixed",
+        ));
+    }
+    if !(feed.solid_fraction > 0.0 && feed.solid_fraction <= 0.3) {
+        return Err(CaseError::new(
+            "feed.solid_fraction",
+            format!("the fed suspension's solid fraction must lie in (0, 0.3], got {}", feed.solid_fraction),
+            "give the solid volume fraction of the suspension at the inlet, such as 0.1 (a random loose \
+             insertion cannot place more than ~0.3)",
+        ));
+    }
+    if !c.fluid.inflow_velocity.is_some_and(|v| v > 0.0) {
+        return Err(CaseError::new(
+            "fluid.inflow_velocity",
+            "the feed brings solid_fraction times the inflow, but no positive inflow velocity is given",
+            "set fluid.inflow_velocity and fluid.boundaries.z_max = \"inflow\"",
+        ));
+    }
+    if c.fluid.boundaries.z_max != Some(FluidFaceSpec::Inflow) {
+        return Err(CaseError::new(
+            "fluid.boundaries.z_max",
+            "the feed enters through the z_max face, which must be the fluid's inflow",
+            "set fluid.boundaries.z_max = \"inflow\"",
+        ));
+    }
+    let largest = feed.size.largest();
+    let height = c.domain.max[2] - c.domain.min[2];
+    let slab = feed.slab.unwrap_or(2.0 * largest);
+    if !(slab >= largest && slab < 0.5 * height) {
+        return Err(CaseError::new(
+            "feed.slab",
+            format!(
+                "the insertion slab of {slab} m must hold the largest fed diameter {largest} m and be under half \
+                 the box height {height} m"
+            ),
+            "give a slab between one largest diameter and half the box height",
+        ));
+    }
+    if let Some(until) = feed.until {
+        positive("feed.until", until, "time (s)")?;
+    }
+    Ok(())
+}
+
 fn validate_fields(c: &CaseFile) -> Result<(), CaseError> {
     if let Some(dz) = c.output.profile_resolution {
         positive("output.profile_resolution", dz, "profile slab thickness (m)")?;
@@ -963,6 +1057,9 @@ fn validate(c: &CaseFile) -> Result<(), CaseError> {
     }
     if c.fluid.coupling {
         validate_coupling(c)?;
+    }
+    if let Some(feed) = &c.feed {
+        validate_feed(c, feed)?;
     }
     validate_fields(c)?;
     if c.material.is_empty() {

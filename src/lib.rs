@@ -9,6 +9,7 @@
 pub mod case;
 pub mod contact;
 pub mod diagnostics;
+pub mod feed;
 pub mod fluid;
 pub mod integrate;
 pub mod layer;

@@ -257,6 +257,15 @@ fn check_command(path: PathBuf) -> ExitCode {
             }
         }
     }
+    if let Some(feed) = &sim.feed {
+        println!(
+            "  feed                   {:.4e} m^3/s of solid entering at {:.4e} m/s, inserted every {:.4e} s{}",
+            feed.rate,
+            -feed.entry_velocity.z,
+            feed.interval,
+            if feed.until.is_finite() { format!(" until {:.4e} s", feed.until) } else { String::new() }
+        );
+    }
     ExitCode::SUCCESS
 }
 

@@ -98,6 +98,43 @@ impl Particles {
         self.first_contact.push(f64::NAN);
     }
 
+    /// Adds a particle to a running simulation: as `push`, named `id`, with
+    /// Stokes relaxation time `relaxation_time` (s), and an entry in every
+    /// array in use (rotation, coupling, wall-contact history).
+    #[allow(clippy::too_many_arguments)]
+    pub fn append(
+        &mut self,
+        id: u32,
+        material: u16,
+        radius: f64,
+        density: f64,
+        position: Vec3,
+        velocity: Vec3,
+        relaxation_time: f64,
+    ) {
+        let (rotates, coupled) = (self.rotates(), self.coupled());
+        self.push(material, radius, density, position, velocity);
+        let k = self.len() - 1;
+        self.id[k] = id;
+        self.relaxation_time[k] = relaxation_time;
+        if rotates {
+            self.angular_velocity.push(Vec3::zeros());
+            self.torque.push(Vec3::zeros());
+            self.inv_inertia.push(1.0 / (0.4 * self.mass[k] * radius * radius));
+        }
+        if coupled {
+            self.fluid_velocity.push(Vec3::zeros());
+            self.fluid_acceleration.push(Vec3::zeros());
+            self.drag_factor.push(1.0);
+            self.drag_impulse.push(Vec3::zeros());
+            if rotates {
+                self.fluid_spin.push(Vec3::zeros());
+            }
+        }
+        let walls = self.wall_count;
+        self.wall_contacts.extend(std::iter::repeat_n(ContactState::default(), walls));
+    }
+
     /// Reorders every array so that new slot `k` holds old slot `order[k]`.
     pub fn permute(&mut self, order: &[u32]) {
         fn apply<T: Copy>(v: &mut Vec<T>, order: &[u32]) {

@@ -179,7 +179,12 @@ fn place_block(block: &ParticleBlock, key: &str, domain: &Domain) -> Result<Plac
     }
 }
 
-fn sample_diameters(size: &SizeSpec, key: &str, count: usize, rng: &mut ChaCha8Rng) -> Result<Vec<f64>, CaseError> {
+pub(crate) fn sample_diameters(
+    size: &SizeSpec,
+    key: &str,
+    count: usize,
+    rng: &mut ChaCha8Rng,
+) -> Result<Vec<f64>, CaseError> {
     let key = format!("{key}.size");
     match *size {
         SizeSpec::Monodisperse { diameter } => {

@@ -5,6 +5,7 @@
 
 use crate::case::{Case, CaseError, FluidFaceSpec, TimeStepSpec};
 use crate::contact::{ContactModel, ContactStats, Horizon, closing_time, normal};
+use crate::feed::Feed;
 use crate::fluid::grid::{FluidFace, Grid};
 use crate::fluid::{Fluid, FluidSettings};
 use crate::integrate::{BodyForces, DriftReport, Integrator, StepControl, StepPolicy, relaxation_time};
@@ -121,6 +122,10 @@ pub struct Simulation {
     pub lost: usize,
     /// Number of particles at the start (ids run 0..initial_count).
     pub initial_count: usize,
+    /// Ids given so far: fed particles are named from initial_count on.
+    pub next_id: u32,
+    /// The continuous particle feed (None: the case has none).
+    pub feed: Option<Feed>,
     /// Stage timings.
     pub counters: Counters,
     /// Derived figures.
@@ -201,7 +206,8 @@ impl Simulation {
             }
         }
         let body = BodyForces { gravity, drag };
-        let d_max = particles.radius.iter().fold(0.0f64, |m, &r| m.max(2.0 * r));
+        let fed_max = case.file.feed.as_ref().map_or(0.0, |f| f.size.largest());
+        let d_max = particles.radius.iter().fold(fed_max, |m, &r| m.max(2.0 * r));
         let contact = ContactModel::new(case, 0.5 * d_max);
         if contact.rotates() || start.spins.is_some() {
             let n = particles.len();
@@ -293,6 +299,10 @@ impl Simulation {
             since: None,
         };
         let initial_count = particles.len();
+        let feed = match &case.file.feed {
+            Some(spec) => Some(Feed::new(spec, case, &domain, fluid.as_ref().map(|f| f.settings.time_step))?),
+            None => None,
+        };
         let mut sim = Simulation {
             name: case.name.clone(),
             particles,
@@ -309,6 +319,8 @@ impl Simulation {
             dissipated: 0.0,
             lost: 0,
             initial_count,
+            next_id: initial_count as u32,
+            feed,
             counters: Counters::default(),
             figures,
             last_stats: ContactStats::none(),
@@ -364,7 +376,9 @@ impl Simulation {
             self.counters.sampled_steps += 1;
         }
         self.check(&drift, &stats, dt)?;
-        self.rest.observe(self.time, drift.max_displacement / dt, &stats);
+        if self.feed.as_ref().is_none_or(|f| !f.active()) {
+            self.rest.observe(self.time, drift.max_displacement / dt, &stats);
+        }
         self.last_stats = stats;
         self.last_max_speed = drift.max_speed;
         Ok(dt)
@@ -375,8 +389,14 @@ impl Simulation {
     /// it), except in coupled runs, whose particles land on every fluid step.
     pub fn advance_to(&mut self, target: f64) -> Result<(), Blowup> {
         loop {
-            let until = self.fluid.as_ref().map_or(target, |f| f.next_exchange.min(target));
+            let mut until = self.fluid.as_ref().map_or(target, |f| f.next_exchange.min(target));
+            if let Some(feed) = &self.feed
+                && feed.active()
+            {
+                until = until.min(feed.next_time);
+            }
             self.advance_particles_to(until)?;
+            self.feed_particles();
             if let Some(fluid) = &mut self.fluid
                 && self.time >= fluid.next_exchange * (1.0 - 1e-12)
             {
@@ -400,6 +420,26 @@ impl Simulation {
                 return Ok(());
             }
         }
+    }
+
+    /// Inserts the particles the feed owes by now, if an insertion is due
+    /// (before the fluid step at the same time, which then hands them their
+    /// fluid velocity).
+    fn feed_particles(&mut self) {
+        let Some(feed) = &mut self.feed else { return };
+        if !feed.active() || self.time < feed.next_time * (1.0 - 1e-12) {
+            return;
+        }
+        let fed = feed.place(self.time, &self.particles, &self.domain);
+        if fed.is_empty() {
+            return;
+        }
+        let (material, density, velocity) = (feed.material, feed.density(), feed.entry_velocity);
+        for f in fed {
+            self.particles.append(self.next_id, material, f.radius, density, f.centre, velocity, f.relaxation_time);
+            self.next_id += 1;
+        }
+        self.rebuild_neighbors();
     }
 
     fn advance_particles_to(&mut self, target: f64) -> Result<(), Blowup> {
@@ -485,7 +525,7 @@ impl Simulation {
         let carried = self.contact.carry_history(&self.neighbors, &self.particles.id);
         self.neighbors.build(&mut self.particles, &self.domain, self.parallel);
         if let Some(carried) = carried {
-            self.contact.restore_history(carried, &self.neighbors, &self.particles.id, self.initial_count);
+            self.contact.restore_history(carried, &self.neighbors, &self.particles.id, self.next_id as usize);
         }
         self.integrator.invalidate();
     }

@@ -343,3 +343,24 @@ fn poisson_ratio_out_of_range_is_refused_with_key_and_fix() {
     let text = edit("modulus = 1.0e11", "modulus = 1.0e11\npoisson_ratio = 0.7");
     assert_run_refused("poisson_out_of_range", &text, &["material[0].poisson_ratio"]);
 }
+
+/// A feed needs the inflow that carries it.
+#[test]
+fn feed_without_an_inflow_is_refused_with_key_and_fix() {
+    let text = format!(
+        "{BASE}\n[feed]\nmaterial = \"paper\"\nsize = {{ distribution = \"monodisperse\", diameter = 1.0e-4 }}\n\
+         solid_fraction = 0.1\n"
+    );
+    assert_run_refused("feed_without_inflow", &text, &["fluid.inflow_velocity", "inflow"]);
+}
+
+/// A fed suspension denser than random insertion can place is refused.
+#[test]
+fn feed_solid_fraction_out_of_range_is_refused_with_key_and_fix() {
+    let text = format!(
+        "{}\n[feed]\nmaterial = \"paper\"\nsize = {{ distribution = \"monodisperse\", diameter = 1.0e-4 }}\n\
+         solid_fraction = 0.6\n",
+        edit("coupling = false", "coupling = false\ninflow_velocity = 5.0e-3\n[fluid.boundaries]\nz_max = \"inflow\"")
+    );
+    assert_run_refused("feed_solid_fraction", &text, &["feed.solid_fraction", "0.3"]);
+}

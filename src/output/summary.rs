@@ -95,6 +95,11 @@ pub fn write_summary(
         "particle_steps_per_s": sim.steps as f64 * sim.particles.len() as f64 / secs.max(1e-9),
         "particles": sim.particles.len(),
         "particles_lost": sim.lost,
+        "feed": sim.feed.as_ref().map(|f| json!({
+            "particles_fed": f.fed,
+            "fed_volume_m3": f.fed_volume,
+            "owed_volume_m3": f.owed_volume(sim.time),
+        })),
         "smallest_step_s": sim.smallest_step(),
         "at_rest_since_s": sim.at_rest_since(),
         "mean_step_s": sim.time / sim.steps.max(1) as f64,
