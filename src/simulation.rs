@@ -403,8 +403,8 @@ impl Simulation {
                 self.time = fluid.next_exchange;
                 let clock = Instant::now();
                 let par = if self.parallel { faer::Par::rayon(0) } else { faer::Par::Seq };
-                let held = held(&self.particles, &self.neighbors, &self.domain, &self.body.gravity);
-                fluid.exchange(&mut self.particles, &held, par).map_err(|failure| Blowup {
+                let touching = touching(&self.particles, &self.neighbors, &self.domain);
+                fluid.exchange(&mut self.particles, &touching, par).map_err(|failure| Blowup {
                     particle: None,
                     time: self.time,
                     cause: format!(
@@ -558,23 +558,11 @@ impl Simulation {
     }
 }
 
-/// A particle moving slower than this fraction of its still-fluid settling
-/// speed while it touches a wall or another particle is held in a packing.
-const HELD_SPEED: f64 = 0.1;
-
-/// Whether each particle slot is held in a packing over the coming fluid
-/// step: its contacts, not its drag, set its motion, so the fluid sees it
-/// resist like a fixed particle (see `Fluid::exchange`). Touching alone is
-/// not enough: in a settling suspension particles touch in passing and
-/// still follow the fluid.
-fn held(p: &Particles, neighbors: &NeighborList, domain: &Domain, gravity: &[Vec3]) -> Vec<bool> {
+/// Whether each particle slot touches another particle or a wall.
+fn touching(p: &Particles, neighbors: &NeighborList, domain: &Domain) -> Vec<bool> {
     let lengths = domain.lengths();
     (0..p.len())
         .map(|i| {
-            let settling = gravity[p.material[i] as usize].norm() * p.relaxation_time[i];
-            if p.velocity[i].norm() >= HELD_SPEED * settling {
-                return false;
-            }
             let x = &p.position[i];
             let mask = neighbors.walls_of(i);
             let wall =

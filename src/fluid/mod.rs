@@ -19,9 +19,8 @@
 //! the fluid treats their response implicitly: over a step dt a particle's
 //! drag impulse grows with the fluid velocity at the rate
 //! B = m (1 - e^(-dt f / tau)) <= m, which the predictor carries on its
-//! diagonal (a particle held in a packing resists as m f dt / tau). The
-//! drag so charged ahead is booked and refunded in the next step against
-//! the impulse the particles really took, so the exchange stays exactly
+//! diagonal. The momentum that this takes ahead of time is booked and
+//! handed back in the next step, so the exchange stays exactly
 //! momentum-conserving ([`Fluid::momentum_in_transit`]).
 
 // The lattice loops index several parallel arrays (velocity, porosity,
@@ -135,11 +134,6 @@ pub struct Fluid {
     previous_face_porosity: [Vec<f64>; 3],
     /// Particle response B per face node for the coming step, kg.
     response: [Vec<f64>; 3],
-    /// The part of `response` from held particles (in a packing or fixed), kg.
-    held_response: [Vec<f64>; 3],
-    /// Sum of B v over the held particles at each face node (v their
-    /// velocity at the exchange), N s.
-    held_momentum: [Vec<f64>; 3],
     /// Momentum taken ahead by the implicit response, per face node, N s.
     advance: [Vec<f64>; 3],
     /// Force per unit volume on fluid and particles alike that balances
@@ -236,8 +230,6 @@ impl Fluid {
             face_porosity: nodes.map(|n| vec![1.0; n]),
             previous_face_porosity: nodes.map(|n| vec![1.0; n]),
             response: nodes.map(|n| vec![0.0; n]),
-            held_response: nodes.map(|n| vec![0.0; n]),
-            held_momentum: nodes.map(|n| vec![0.0; n]),
             advance: nodes.map(|n| vec![0.0; n]),
             body_force,
             self_mobility,
@@ -479,9 +471,8 @@ impl Fluid {
     /// The fluid step at the end of an interval: takes the particles' drag
     /// impulses, advances the fluid, and hands the particles their fluid
     /// velocity, pressure force and drag factor for the next interval.
-    /// `held[k]`: whether slot k is held in a packing (its contacts, not its
-    /// drag, set its motion over the coming step).
-    pub fn exchange(&mut self, p: &mut Particles, held: &[bool], par: Par) -> Result<ExchangeReport, SolveFailure> {
+    /// `touching[k]`: whether slot k is in contact (held in a packing).
+    pub fn exchange(&mut self, p: &mut Particles, touching: &[bool], par: Par) -> Result<ExchangeReport, SolveFailure> {
         let dt = self.settings.time_step;
         let clock = Instant::now();
         std::mem::swap(&mut self.previous_porosity, &mut self.porosity);
@@ -492,8 +483,8 @@ impl Fluid {
 
         // Momentum the particles took (spread back), and their response.
         let mut taken: [Vec<f64>; 3] = self.velocity.clone().map(|v| vec![0.0; v.len()]);
-        for field in self.response.iter_mut().chain(&mut self.held_response).chain(&mut self.held_momentum) {
-            field.iter_mut().for_each(|b| *b = 0.0);
+        for r in &mut self.response {
+            r.iter_mut().for_each(|b| *b = 0.0);
         }
         for k in 0..p.len() {
             let s = stencils(&self.grid, &p.position[k]);
@@ -505,15 +496,11 @@ impl Fluid {
             // m f dt / tau. Taking too little here would hand the rest back
             // explicitly, unstable in beds; too much only slows transients.
             let rate = dt * factor / p.relaxation_time[k];
-            let held = p.inv_mass[k] == 0.0 || held.get(k).copied().unwrap_or(false);
+            let held = p.inv_mass[k] == 0.0 || touching.get(k).copied().unwrap_or(false);
             let response = p.mass[k] * if held { rate } else { -(-rate).exp_m1() };
             for a in 0..3 {
                 deposit(&s.faces[a], &mut taken[a], p.drag_impulse[k][a]);
                 deposit(&s.faces[a], &mut self.response[a], response);
-                if held {
-                    deposit(&s.faces[a], &mut self.held_response[a], response);
-                    deposit(&s.faces[a], &mut self.held_momentum[a], response * p.velocity[k][a]);
-                }
             }
             p.drag_impulse[k] = Vec3::zeros();
         }
@@ -529,8 +516,7 @@ impl Fluid {
                 *adv = if self.components[a].unknown_of[n] == u32::MAX {
                     0.0
                 } else {
-                    let free = self.response[a][n] - self.held_response[a][n];
-                    self.response[a][n] * self.velocity[a][n] - free * old_velocity[a][n] - self.held_momentum[a][n]
+                    self.response[a][n] * (self.velocity[a][n] - old_velocity[a][n])
                 };
             }
         }
@@ -582,16 +568,8 @@ impl Fluid {
         f / (1.0 - screen * alpha * f).max(0.5)
     }
 
-    /// Momentum predictor: (F' + B) u* - dt mu V L u* = F u + B_free u +
-    /// sum(B_held v) - taken + advance + dt eps V (body force - grad p_old).
-    /// The coming step's drag is charged now, at the new velocity, and
-    /// refunded (`advance`) when the next step subtracts the impulse the
-    /// particles really took: for a free particle, which follows the fluid,
-    /// its change B (u* - u); for a held one, which stays, all of it,
-    /// B (u* - v). Charging a held particle only the change would leave the
-    /// drag of the old velocity explicit: in a bed, where B dominates, that
-    /// makes u_new = v + (u - u_old), an undamped oscillation of period six
-    /// steps, which the particles' lag made grow until the bed blew up. Keeping the old
+    /// Momentum predictor: (F' + B) u* - dt mu V L u* = F u + B u - taken +
+    /// advance + dt eps V (body force - grad p_old). Keeping the old
     /// pressure gradient here (incremental pressure correction) makes a
     /// steady state the exact discrete steady flow, whatever the step; the
     /// non-incremental form would smear the pressure over sqrt(dt mu / rho).
@@ -616,8 +594,7 @@ impl Fluid {
                 comp.matrix.values_mut()[diag] += inertia_new + b;
                 let u = self.velocity[a][n];
                 let eps = self.face_porosity[a][n];
-                let free = b - self.held_response[a][n];
-                rhs[row] = (inertia_old + free) * u + self.held_momentum[a][n] - taken[a][n]
+                rhs[row] = (inertia_old + b) * u - taken[a][n]
                     + self.advance[a][n]
                     + dt * eps * v * (self.body_force[a] - gradient[n])
                     - convection.get(n).map_or(0.0, |c| dt * rho * v * c)
