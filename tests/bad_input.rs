@@ -364,3 +364,20 @@ fn feed_solid_fraction_out_of_range_is_refused_with_key_and_fix() {
     );
     assert_run_refused("feed_solid_fraction", &text, &["feed.solid_fraction", "0.3"]);
 }
+
+/// Every case shipped in `cases/` passes `sedem check`.
+#[test]
+fn shipped_cases_are_valid() {
+    let cases = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases");
+    let mut checked = 0;
+    for entry in std::fs::read_dir(&cases).expect("the cases folder") {
+        let path = entry.expect("a case file").path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            let out = sedem(&cases, &["check", path.to_str().expect("a UTF-8 path")]);
+            let stderr = String::from_utf8_lossy(&out.stderr);
+            assert_eq!(out.status.code(), Some(0), "{}: {stderr}", path.display());
+            checked += 1;
+        }
+    }
+    assert!(checked >= 6, "only {checked} cases found");
+}
