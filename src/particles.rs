@@ -53,6 +53,10 @@ pub struct Particles {
     /// Coupled runs only: momentum gained by drag since the last fluid
     /// step, N s.
     pub drag_impulse: Vec<Vec3>,
+    /// Coupled runs only: whether the particle is held in a packing, its
+    /// contacts rather than its drag setting its motion (updated at each
+    /// fluid step, see `Simulation::update_held`).
+    pub held: Vec<bool>,
     /// Rotating runs only (empty otherwise): angular velocity, rad/s.
     pub angular_velocity: Vec<Vec3>,
     /// Rotating runs only: contact torque about the centre, N m.
@@ -127,6 +131,7 @@ impl Particles {
             self.fluid_acceleration.push(Vec3::zeros());
             self.drag_factor.push(1.0);
             self.drag_impulse.push(Vec3::zeros());
+            self.held.push(false);
             if rotates {
                 self.fluid_spin.push(Vec3::zeros());
             }
@@ -158,6 +163,7 @@ impl Particles {
             apply(&mut self.fluid_acceleration, order);
             apply(&mut self.drag_factor, order);
             apply(&mut self.drag_impulse, order);
+            apply(&mut self.held, order);
         }
         if self.rotates() {
             apply(&mut self.angular_velocity, order);
@@ -211,6 +217,7 @@ impl Particles {
         self.fluid_acceleration = vec![Vec3::zeros(); n];
         self.drag_factor = vec![1.0; n];
         self.drag_impulse = vec![Vec3::zeros(); n];
+        self.held = vec![false; n];
         if self.rotates() {
             self.fluid_spin = vec![Vec3::zeros(); n];
         }

@@ -7,7 +7,7 @@ use crate::case::{Case, CaseError, FluidFaceSpec, TimeStepSpec};
 use crate::contact::{ContactModel, ContactStats, Horizon, closing_time, normal};
 use crate::feed::Feed;
 use crate::fluid::grid::{FluidFace, Grid};
-use crate::fluid::{Fluid, FluidSettings};
+use crate::fluid::{Fluid, FluidSettings, interval_velocity};
 use crate::integrate::{BodyForces, DriftReport, Integrator, StepControl, StepPolicy, relaxation_time};
 use crate::layer::{self, LayerSettings, LayerSpec, LayerState};
 use crate::neighbors::NeighborList;
@@ -403,8 +403,9 @@ impl Simulation {
                 self.time = fluid.next_exchange;
                 let clock = Instant::now();
                 let par = if self.parallel { faer::Par::rayon(0) } else { faer::Par::Seq };
-                let touching = touching(&self.particles, &self.neighbors, &self.domain);
-                fluid.exchange(&mut self.particles, &touching, par).map_err(|failure| Blowup {
+                update_held(&mut self.particles, &self.neighbors, &self.domain, &self.body.gravity, fluid);
+                let held = self.particles.held.clone();
+                fluid.exchange(&mut self.particles, &held, par).map_err(|failure| Blowup {
                     particle: None,
                     time: self.time,
                     cause: format!(
@@ -555,6 +556,30 @@ impl Simulation {
             });
         }
         Ok(())
+    }
+}
+
+/// A touching particle whose mean velocity over the last fluid interval is
+/// below this fraction of its still-fluid settling speed becomes held.
+const HELD_SPEED: f64 = 0.1;
+
+/// Updates which particles are held in a packing for the coming fluid step
+/// (their contacts, not their drag, set their motion, so the fluid charges
+/// their whole drag at its new velocity, see `Fluid::exchange`). A particle
+/// becomes held when it touches a wall or another particle and its mean
+/// velocity over the last interval is under `HELD_SPEED` of its settling
+/// speed, and stays held until it touches nothing. Touching alone does not
+/// hold: in a settling suspension particles touch in passing and follow the
+/// fluid. Slowness alone does not release: a held particle's contacts rattle
+/// it, and a particle flickering between held and free destabilises a cake
+/// under through-flow.
+fn update_held(p: &mut Particles, neighbors: &NeighborList, domain: &Domain, gravity: &[Vec3], fluid: &Fluid) {
+    let touching = touching(p, neighbors, domain);
+    let interval = fluid.settings.time_step;
+    for (k, &touches) in touching.iter().enumerate() {
+        let settling = gravity[p.material[k] as usize].norm() * p.relaxation_time[k];
+        let slow = interval_velocity(p, k, interval).norm() < HELD_SPEED * settling;
+        p.held[k] = touches && (p.held[k] || slow);
     }
 }
 

@@ -286,3 +286,73 @@ fn dense_suspension_at_half_solid_fraction_settles_onto_a_bed_stably() {
     let v_t = 1500.0 * 9.81 * d * d / (18.0 * 0.05);
     run_coupled_stably(&text, 20.0 * v_t);
 }
+
+/// A bed collapsing in water stays calm in the coupled model: 512 glass
+/// spheres of 50 um (E = 1e5 Pa, as `cases/sedimentation.toml`) on a
+/// jittered cubic lattice of spacing 1.12 d on the floor of a closed box
+/// slump into a bed of cell porosity below 1/2 whose particles are held by
+/// their contacts. There the drag that a lagged exchange left explicit
+/// once rang the fluid up to ~3 v_t by 0.2 s; over 0.15-0.3 s the
+/// fluid must stay below 0.2 v_t and every particle below v_t (a particle
+/// settling alone in still water moves at v_t).
+#[test]
+fn collapsing_bed_in_water_stays_calm() {
+    let d: f64 = 5.0e-5;
+    let a = 1.12 * d;
+    let side = 8.0 * a;
+    let text = format!(
+        r#"
+[domain]
+min = [0.0, 0.0, 0.0]
+max = [{side:e}, {side:e}, 1.0e-3]
+[fluid]
+viscosity = 1.0e-3
+density = 1000.0
+coupling = true
+cell_size = {cell:e}
+drag = "di_felice"
+[[material]]
+name = "glass"
+density = 2500.0
+modulus = 1.0e5
+restitution = 0.3
+[[particles]]
+layout = "lattice"
+material = "glass"
+diameter = {d:e}
+origin = [{o:e}, {o:e}, {o:e}]
+spacing = {a:e}
+counts = [8, 8, 8]
+jitter = 0.05
+seed = 5
+[run]
+end_time = 0.3
+output_interval = 0.05
+"#,
+        cell = side / 2.0,
+        o = 0.5 * a
+    );
+    let v_t = 1500.0 * 9.81 * d * d / (18.0 * 1.0e-3);
+    let case = Case::parse(&text, "bed").expect("valid case");
+    let mut sim = Simulation::new(&case, RunOptions { parallel: true, ..Default::default() }).expect("valid start");
+    let dt = sim.fluid.as_ref().expect("coupled").settings.time_step;
+    let (mut fluid_late, mut particles_late) = (0.0f64, 0.0f64);
+    while sim.time < 0.3 - 1e-9 {
+        sim.advance_to((sim.time + dt).min(0.3)).unwrap_or_else(|e| panic!("{e}"));
+        let fluid = sim.fluid.as_ref().expect("coupled");
+        assert!(fluid.last.relative_divergence <= fluid.settings.tolerance);
+        if sim.time > 0.15 {
+            fluid_late = fluid_late.max(fluid.max_speed());
+            particles_late = particles_late.max(sim.particles.velocity.iter().fold(0.0f64, |m, v| m.max(v.norm())));
+        }
+    }
+    let eps_min = sim.fluid.as_ref().expect("coupled").porosity.iter().fold(1.0f64, |m, &e| m.min(e));
+    println!(
+        "collapsing bed: smallest cell porosity {eps_min:.3}; over 0.15-0.3 s fluid {:.2e} v_t, particles {:.2e} v_t",
+        fluid_late / v_t,
+        particles_late / v_t
+    );
+    assert!(eps_min < 0.5, "the bed should be dense: porosity {eps_min}");
+    assert!(fluid_late < 0.2 * v_t, "fluid at {:.3e} v_t in a slumping bed", fluid_late / v_t);
+    assert!(particles_late < v_t, "particles at {:.3e} v_t in a slumping bed", particles_late / v_t);
+}

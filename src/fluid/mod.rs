@@ -19,8 +19,9 @@
 //! the fluid treats their response implicitly: over a step dt a particle's
 //! drag impulse grows with the fluid velocity at the rate
 //! B = m (1 - e^(-dt f / tau)) <= m, which the predictor carries on its
-//! diagonal. The momentum that this takes ahead of time is booked and
-//! handed back in the next step, so the exchange stays exactly
+//! diagonal (a particle held in a packing resists as m f dt / tau). The
+//! drag so charged ahead is booked and refunded in the next step against
+//! the impulse the particles really took, so the exchange stays exactly
 //! momentum-conserving ([`Fluid::momentum_in_transit`]).
 
 // The lattice loops index several parallel arrays (velocity, porosity,
@@ -134,6 +135,11 @@ pub struct Fluid {
     previous_face_porosity: [Vec<f64>; 3],
     /// Particle response B per face node for the coming step, kg.
     response: [Vec<f64>; 3],
+    /// The part of `response` from held particles (in a packing or fixed), kg.
+    held_response: [Vec<f64>; 3],
+    /// Sum of B v over the held particles at each face node (v their mean
+    /// velocity over the last interval), N s.
+    held_momentum: [Vec<f64>; 3],
     /// Momentum taken ahead by the implicit response, per face node, N s.
     advance: [Vec<f64>; 3],
     /// Force per unit volume on fluid and particles alike that balances
@@ -198,6 +204,14 @@ pub fn cell_porosity(grid: &Grid, p: &Particles) -> Vec<f64> {
     solid.iter().map(|v| 1.0 - v / cell_volume).collect()
 }
 
+/// Mean velocity of particle `k` over the fluid interval of `dt` s now
+/// ending, m/s: from its drag impulse J = (m f / tau) (u dt - dx) against
+/// the fluid velocity u it saw. Steadier than its velocity now, which its
+/// contacts may be rattling.
+pub fn interval_velocity(p: &Particles, k: usize, dt: f64) -> Vec3 {
+    p.fluid_velocity[k] - p.drag_impulse[k] * (p.relaxation_time[k] / (p.drag_factor[k] * p.mass[k] * dt))
+}
+
 fn volume(r: f64) -> f64 {
     4.0 / 3.0 * std::f64::consts::PI * r.powi(3)
 }
@@ -230,6 +244,8 @@ impl Fluid {
             face_porosity: nodes.map(|n| vec![1.0; n]),
             previous_face_porosity: nodes.map(|n| vec![1.0; n]),
             response: nodes.map(|n| vec![0.0; n]),
+            held_response: nodes.map(|n| vec![0.0; n]),
+            held_momentum: nodes.map(|n| vec![0.0; n]),
             advance: nodes.map(|n| vec![0.0; n]),
             body_force,
             self_mobility,
@@ -471,8 +487,9 @@ impl Fluid {
     /// The fluid step at the end of an interval: takes the particles' drag
     /// impulses, advances the fluid, and hands the particles their fluid
     /// velocity, pressure force and drag factor for the next interval.
-    /// `touching[k]`: whether slot k is in contact (held in a packing).
-    pub fn exchange(&mut self, p: &mut Particles, touching: &[bool], par: Par) -> Result<ExchangeReport, SolveFailure> {
+    /// `held[k]`: whether slot k is held in a packing (its contacts, not its
+    /// drag, set its motion over the coming step).
+    pub fn exchange(&mut self, p: &mut Particles, held: &[bool], par: Par) -> Result<ExchangeReport, SolveFailure> {
         let dt = self.settings.time_step;
         let clock = Instant::now();
         std::mem::swap(&mut self.previous_porosity, &mut self.porosity);
@@ -483,11 +500,12 @@ impl Fluid {
 
         // Momentum the particles took (spread back), and their response.
         let mut taken: [Vec<f64>; 3] = self.velocity.clone().map(|v| vec![0.0; v.len()]);
-        for r in &mut self.response {
-            r.iter_mut().for_each(|b| *b = 0.0);
+        for field in self.response.iter_mut().chain(&mut self.held_response).chain(&mut self.held_momentum) {
+            field.iter_mut().for_each(|b| *b = 0.0);
         }
         for k in 0..p.len() {
             let s = stencils(&self.grid, &p.position[k]);
+            let mean_velocity = interval_velocity(p, k, dt);
             let factor = self.drag_factor(p, k, &s);
             p.drag_factor[k] = factor;
             // A free particle's drag impulse grows with the fluid velocity
@@ -496,11 +514,15 @@ impl Fluid {
             // m f dt / tau. Taking too little here would hand the rest back
             // explicitly, unstable in beds; too much only slows transients.
             let rate = dt * factor / p.relaxation_time[k];
-            let held = p.inv_mass[k] == 0.0 || touching.get(k).copied().unwrap_or(false);
-            let response = p.mass[k] * if held { rate } else { -(-rate).exp_m1() };
+            let is_held = p.inv_mass[k] == 0.0 || held.get(k).copied().unwrap_or(false);
+            let response = p.mass[k] * if is_held { rate } else { -(-rate).exp_m1() };
             for a in 0..3 {
                 deposit(&s.faces[a], &mut taken[a], p.drag_impulse[k][a]);
                 deposit(&s.faces[a], &mut self.response[a], response);
+                if is_held {
+                    deposit(&s.faces[a], &mut self.held_response[a], response);
+                    deposit(&s.faces[a], &mut self.held_momentum[a], response * mean_velocity[a]);
+                }
             }
             p.drag_impulse[k] = Vec3::zeros();
         }
@@ -516,7 +538,8 @@ impl Fluid {
                 *adv = if self.components[a].unknown_of[n] == u32::MAX {
                     0.0
                 } else {
-                    self.response[a][n] * (self.velocity[a][n] - old_velocity[a][n])
+                    let free = self.response[a][n] - self.held_response[a][n];
+                    self.response[a][n] * self.velocity[a][n] - free * old_velocity[a][n] - self.held_momentum[a][n]
                 };
             }
         }
@@ -568,8 +591,16 @@ impl Fluid {
         f / (1.0 - screen * alpha * f).max(0.5)
     }
 
-    /// Momentum predictor: (F' + B) u* - dt mu V L u* = F u + B u - taken +
-    /// advance + dt eps V (body force - grad p_old). Keeping the old
+    /// Momentum predictor: (F' + B) u* - dt mu V L u* = F u + B_free u +
+    /// sum(B_held v) - taken + advance + dt eps V (body force - grad p_old).
+    /// The coming step's drag is charged now, at the new velocity, and
+    /// refunded (`advance`) when the next step subtracts the impulse the
+    /// particles really took: for a free particle, which follows the fluid,
+    /// its change B (u* - u); for a held one, which stays, all of it,
+    /// B (u* - v), v its mean velocity over the last interval. Charging a held particle only the change would leave the
+    /// drag of the old velocity explicit: in a bed, where B dominates, that
+    /// makes u_new = v + (u - u_old), an undamped oscillation of period six
+    /// steps, which the particles' lag made grow until the bed blew up. Keeping the old
     /// pressure gradient here (incremental pressure correction) makes a
     /// steady state the exact discrete steady flow, whatever the step; the
     /// non-incremental form would smear the pressure over sqrt(dt mu / rho).
@@ -594,7 +625,8 @@ impl Fluid {
                 comp.matrix.values_mut()[diag] += inertia_new + b;
                 let u = self.velocity[a][n];
                 let eps = self.face_porosity[a][n];
-                rhs[row] = (inertia_old + b) * u - taken[a][n]
+                let free = b - self.held_response[a][n];
+                rhs[row] = (inertia_old + free) * u + self.held_momentum[a][n] - taken[a][n]
                     + self.advance[a][n]
                     + dt * eps * v * (self.body_force[a] - gradient[n])
                     - convection.get(n).map_or(0.0, |c| dt * rho * v * c)
