@@ -124,7 +124,7 @@ impl Particles {
         if rotates {
             self.angular_velocity.push(Vec3::zeros());
             self.torque.push(Vec3::zeros());
-            self.inv_inertia.push(1.0 / (0.4 * self.mass[k] * radius * radius));
+            self.inv_inertia.push(self.inv_inertia_of(k));
         }
         if coupled {
             self.fluid_velocity.push(Vec3::zeros());
@@ -183,17 +183,18 @@ impl Particles {
         }
     }
 
+    /// 1 / (2/5 m r^2) of slot `k`, 1/(kg m^2); 0 for a fixed particle.
+    fn inv_inertia_of(&self, k: usize) -> f64 {
+        if self.inv_mass[k] == 0.0 { 0.0 } else { 1.0 / (0.4 * self.mass[k] * self.radius[k] * self.radius[k]) }
+    }
+
     /// Allocates the rotation arrays with the given initial angular
     /// velocities (rad/s, one per particle); fixed particles (1/m = 0) do
     /// not turn either.
     pub fn enable_rotation(&mut self, spins: Vec<Vec3>) {
         self.angular_velocity = spins;
         self.torque = vec![Vec3::zeros(); self.len()];
-        self.inv_inertia = (0..self.len())
-            .map(|k| {
-                if self.inv_mass[k] == 0.0 { 0.0 } else { 1.0 / (0.4 * self.mass[k] * self.radius[k] * self.radius[k]) }
-            })
-            .collect();
+        self.inv_inertia = (0..self.len()).map(|k| self.inv_inertia_of(k)).collect();
         if self.coupled() {
             self.fluid_spin = vec![Vec3::zeros(); self.len()];
         }

@@ -404,8 +404,7 @@ impl Simulation {
                 let clock = Instant::now();
                 let par = if self.parallel { faer::Par::rayon(0) } else { faer::Par::Seq };
                 update_held(&mut self.particles, &self.neighbors, &self.domain, &self.body.gravity, fluid);
-                let held = self.particles.held.clone();
-                fluid.exchange(&mut self.particles, &held, par).map_err(|failure| Blowup {
+                fluid.exchange(&mut self.particles, par).map_err(|failure| Blowup {
                     particle: None,
                     time: self.time,
                     cause: format!(

@@ -69,7 +69,7 @@ fn fluid_without_particles_stays_at_rest_with_hydrostatic_pressure() {
     let mut particles = Particles::default();
     let mut fluid = Fluid::new(grid, settings, &mut particles, &[]).expect("fluid");
     for _ in 0..50 {
-        fluid.exchange(&mut particles, &[], faer::Par::Seq).expect("solves");
+        fluid.exchange(&mut particles, faer::Par::Seq).expect("solves");
     }
     assert!(fluid.max_speed() < 1e-12, "speed {:e}", fluid.max_speed());
     let p_max = fluid.pressure.iter().fold(0.0f64, |m, p| m.max(p.abs()));

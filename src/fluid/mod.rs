@@ -487,9 +487,9 @@ impl Fluid {
     /// The fluid step at the end of an interval: takes the particles' drag
     /// impulses, advances the fluid, and hands the particles their fluid
     /// velocity, pressure force and drag factor for the next interval.
-    /// `held[k]`: whether slot k is held in a packing (its contacts, not its
-    /// drag, set its motion over the coming step).
-    pub fn exchange(&mut self, p: &mut Particles, held: &[bool], par: Par) -> Result<ExchangeReport, SolveFailure> {
+    /// `p.held` says which particles are held in a packing (their contacts,
+    /// not their drag, set their motion over the coming step).
+    pub fn exchange(&mut self, p: &mut Particles, par: Par) -> Result<ExchangeReport, SolveFailure> {
         let dt = self.settings.time_step;
         let clock = Instant::now();
         std::mem::swap(&mut self.previous_porosity, &mut self.porosity);
@@ -514,7 +514,7 @@ impl Fluid {
             // m f dt / tau. Taking too little here would hand the rest back
             // explicitly, unstable in beds; too much only slows transients.
             let rate = dt * factor / p.relaxation_time[k];
-            let is_held = p.inv_mass[k] == 0.0 || held.get(k).copied().unwrap_or(false);
+            let is_held = p.inv_mass[k] == 0.0 || p.held[k];
             let response = p.mass[k] * if is_held { rate } else { -(-rate).exp_m1() };
             for a in 0..3 {
                 deposit(&s.faces[a], &mut taken[a], p.drag_impulse[k][a]);
