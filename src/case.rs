@@ -138,8 +138,14 @@ pub struct FluidSpec {
     /// velocity (default true).
     #[serde(default = "default_true")]
     pub self_correction: bool,
-    /// Superficial speed of the fluid entering through `inflow` faces, m/s.
+    /// Superficial speed of the fluid entering through `inflow` faces, m/s
+    /// (constant-rate filtration).
     pub inflow_velocity: Option<f64>,
+    /// Pressure of the fluid entering through the z_max inflow face above
+    /// the outlet's, Pa (constant-pressure filtration, instead of
+    /// `inflow_velocity`): the inflow rate follows the resistance of medium
+    /// and cake. Needs a `[filter]` with a positive resistance.
+    pub inflow_pressure: Option<f64>,
     /// What each face does to the fluid (default: walls stay walls, open
     /// faces become outflow at fixed pressure, periodic stays periodic).
     #[serde(default)]
@@ -644,6 +650,18 @@ impl Case {
         Ok(Case { name: file.name.clone().unwrap_or_else(|| default_name.to_string()), source: text.to_string(), file })
     }
 
+    /// Superficial inflow speed the fluid starts at, m/s: `inflow_velocity`,
+    /// or under `inflow_pressure` the clean medium's Darcy rate
+    /// Delta p / (mu R_m), the largest the filter can pass (0 without inflow).
+    pub fn nominal_inflow_velocity(&self) -> f64 {
+        let fluid = &self.file.fluid;
+        match (fluid.inflow_velocity, fluid.inflow_pressure, &self.file.filter) {
+            (Some(q), _, _) => q,
+            (None, Some(dp), Some(filter)) if filter.resistance > 0.0 => dp / (fluid.viscosity * filter.resistance),
+            _ => 0.0,
+        }
+    }
+
     /// The material index of `name`.
     pub fn material_index(&self, name: &str) -> Option<usize> {
         self.file.material.iter().position(|m| m.name == name)
@@ -742,23 +760,26 @@ fn validate_coupling(c: &CaseFile) -> Result<(), CaseError> {
             }
         }
     }
-    match (&inflow, fluid.inflow_velocity) {
+    let inflow_given = fluid.inflow_velocity.or(fluid.inflow_pressure);
+    match (&inflow, inflow_given) {
         (Some(key), None) => {
             return Err(CaseError::new(
                 "fluid.inflow_velocity",
-                format!("{key} is an inflow face but no inflow velocity is given"),
-                "give fluid.inflow_velocity (superficial speed into the box, m/s)",
+                format!("{key} is an inflow face but neither an inflow velocity nor an inflow pressure is given"),
+                "give fluid.inflow_velocity (superficial speed into the box, m/s) or fluid.inflow_pressure (Pa)",
             ));
         }
         (None, Some(_)) => {
             return Err(CaseError::new(
-                "fluid.inflow_velocity",
-                "an inflow velocity is given but no face is an inflow",
-                "mark a face inflow in [fluid.boundaries], or remove inflow_velocity",
+                if fluid.inflow_velocity.is_some() { "fluid.inflow_velocity" } else { "fluid.inflow_pressure" },
+                "an inflow is given but no face is an inflow",
+                "mark a face inflow in [fluid.boundaries], or remove the inflow",
             ));
         }
-        (Some(key), Some(u)) => {
-            positive("fluid.inflow_velocity", u, "inflow speed (m/s)")?;
+        (Some(key), Some(_)) => {
+            if let Some(u) = fluid.inflow_velocity {
+                positive("fluid.inflow_velocity", u, "inflow speed (m/s)")?;
+            }
             if !outflow {
                 return Err(CaseError::new(
                     key.clone(),
@@ -806,6 +827,39 @@ fn validate_filter(c: &CaseFile, filter: &FilterSpec) -> Result<(), CaseError> {
     Ok(())
 }
 
+/// Constant-pressure filtration (coupled or not: decoupled runs feed at the
+/// clean medium's rate).
+fn validate_inflow_pressure(c: &CaseFile) -> Result<(), CaseError> {
+    let fluid = &c.fluid;
+    if let Some(dp) = fluid.inflow_pressure {
+        positive("fluid.inflow_pressure", dp, "inflow pressure above the outlet's (Pa)")?;
+        if fluid.inflow_velocity.is_some() {
+            return Err(CaseError::new(
+                "fluid.inflow_pressure",
+                "both an inflow velocity and an inflow pressure are given: the filtration is either constant-rate \
+                 or constant-pressure",
+                "keep inflow_velocity (constant rate) or inflow_pressure (constant pressure), not both",
+            ));
+        }
+        if c.fluid_face(2, 1) != FluidFaceSpec::Inflow {
+            return Err(CaseError::new(
+                "fluid.inflow_pressure",
+                "constant-pressure filtration drives the fluid in through the z_max face, which is not an inflow",
+                "set fluid.boundaries.z_max = \"inflow\"",
+            ));
+        }
+        if !c.filter.as_ref().is_some_and(|f| f.resistance > 0.0) {
+            return Err(CaseError::new(
+                "fluid.inflow_pressure",
+                "constant-pressure filtration needs a filter medium with resistance: through a clean filter \
+                 without one the inflow rate has no bound",
+                "add [filter] with resistance > 0 (1/m), or drive the flow by fluid.inflow_velocity",
+            ));
+        }
+    }
+    Ok(())
+}
+
 fn validate_feed(c: &CaseFile, feed: &FeedSpec) -> Result<(), CaseError> {
     let Some(material) = c.material.iter().find(|m| m.name == feed.material) else {
         return Err(CaseError::new(
@@ -829,11 +883,11 @@ fn validate_feed(c: &CaseFile, feed: &FeedSpec) -> Result<(), CaseError> {
              insertion cannot place more than ~0.3)",
         ));
     }
-    if !c.fluid.inflow_velocity.is_some_and(|v| v > 0.0) {
+    if !c.fluid.inflow_velocity.or(c.fluid.inflow_pressure).is_some_and(|v| v > 0.0) {
         return Err(CaseError::new(
             "fluid.inflow_velocity",
-            "the feed brings solid_fraction times the inflow, but no positive inflow velocity is given",
-            "set fluid.inflow_velocity and fluid.boundaries.z_max = \"inflow\"",
+            "the feed brings solid_fraction times the inflow, but no positive inflow velocity or pressure is given",
+            "set fluid.inflow_velocity (or inflow_pressure) and fluid.boundaries.z_max = \"inflow\"",
         ));
     }
     if c.fluid.boundaries.z_max != Some(FluidFaceSpec::Inflow) {
@@ -1055,6 +1109,7 @@ fn validate(c: &CaseFile) -> Result<(), CaseError> {
     if let Some(filter) = &c.filter {
         validate_filter(c, filter)?;
     }
+    validate_inflow_pressure(c)?;
     if c.fluid.coupling {
         validate_coupling(c)?;
     }

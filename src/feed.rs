@@ -2,8 +2,10 @@
 //! suspension of a given solid fraction in through the z_max face, so the
 //! cake can grow beyond the initial load.
 //!
-//! By time t the feed owes solid_fraction * inflow * area * t of solid
-//! volume. At each insertion (every fluid step in coupled runs, else each
+//! The feed owes solid_fraction times the suspension volume that has come
+//! in: the fluid's inflow volume in coupled runs (under a constant inflow
+//! pressure the rate falls as the cake grows), the nominal inflow * area * t
+//! in decoupled ones. At each insertion (every fluid step in coupled runs, else each
 //! time the fed suspension moves half the slab) the particles owed are
 //! placed, in the order their sizes are drawn, at random free places in the
 //! slab under the face, moving with the inflow's interstitial velocity. A
@@ -31,8 +33,14 @@ pub struct Feed {
     viscosity: f64,
     size: SizeSpec,
     rng: ChaCha8Rng,
-    /// Solid volume owed per second, m^3/s.
+    /// Solid volume owed per second at the nominal inflow, m^3/s.
     pub rate: f64,
+    /// Solid fraction of the fed suspension.
+    solid_fraction: f64,
+    /// Solid volume owed so far, m^3.
+    owed: f64,
+    /// Time and inflow volume (m^3) at the last insertion, s.
+    last_insertion: (f64, f64),
     /// Lower edge of the insertion slab, m.
     slab_bottom: f64,
     /// Velocity of a fed particle as it enters, m/s.
@@ -77,7 +85,7 @@ impl Feed {
         })?;
         let mut rng = ChaCha8Rng::seed_from_u64(spec.seed);
         let next_diameter = sample_diameters(&spec.size, "feed", 1, &mut rng)?[0];
-        let inflow = case.file.fluid.inflow_velocity.unwrap_or(0.0);
+        let inflow = case.nominal_inflow_velocity();
         let lengths = domain.lengths();
         let slab = spec.slab.unwrap_or(2.0 * spec.size.largest());
         let entry_speed = inflow / (1.0 - spec.solid_fraction);
@@ -88,6 +96,9 @@ impl Feed {
             size: spec.size.clone(),
             rng,
             rate: spec.solid_fraction * inflow * lengths.x * lengths.y,
+            solid_fraction: spec.solid_fraction,
+            owed: 0.0,
+            last_insertion: (0.0, 0.0),
             slab_bottom: domain.max.z - slab,
             entry_velocity: Vec3::new(0.0, 0.0, -entry_speed),
             until: spec.until.unwrap_or(f64::INFINITY),
@@ -100,9 +111,26 @@ impl Feed {
         })
     }
 
-    /// Solid volume owed by `time` (s), m^3.
-    pub fn owed_volume(&self, time: f64) -> f64 {
-        self.rate * time.min(self.until)
+    /// Solid volume owed by the last insertion, m^3.
+    pub fn owed_volume(&self) -> f64 {
+        self.owed
+    }
+
+    /// Brings the debt up to `time` (s), when `inflow_volume` (m^3) of
+    /// suspension has come in (None: the nominal inflow all along). The
+    /// inflow after `until` owes nothing (interpolated within the interval).
+    fn accrue(&mut self, time: f64, inflow_volume: Option<f64>) {
+        let volume = inflow_volume.unwrap_or(self.rate / self.solid_fraction * time);
+        let (t0, v0) = self.last_insertion;
+        let counted = if time <= self.until || time <= t0 {
+            volume
+        } else {
+            v0 + (volume - v0) * ((self.until - t0) / (time - t0)).max(0.0)
+        };
+        if t0 <= self.until {
+            self.owed = self.owed.max(self.solid_fraction * counted);
+        }
+        self.last_insertion = (time, volume);
     }
 
     /// Whether insertions remain: the first one at or after `until` still
@@ -111,9 +139,11 @@ impl Feed {
         !self.finished
     }
 
-    /// Places the particles owed by `time` (s) among `p`, and sets the next
+    /// Places the particles owed by `time` (s), when `inflow_volume` (m^3)
+    /// has come in (None: the nominal inflow), among `p`, and sets the next
     /// insertion time.
-    pub fn place(&mut self, time: f64, p: &Particles, domain: &Domain) -> Vec<Fed> {
+    pub fn place(&mut self, time: f64, inflow_volume: Option<f64>, p: &Particles, domain: &Domain) -> Vec<Fed> {
+        self.accrue(time, inflow_volume);
         while self.next_time <= time * (1.0 + 1e-12) {
             self.next_time += self.interval;
         }
@@ -125,7 +155,7 @@ impl Feed {
             .map(|k| (p.position[k], p.radius[k]))
             .collect();
         let mut placed = Vec::new();
-        while self.fed_volume + volume(self.next_diameter) <= self.owed_volume(time) {
+        while self.fed_volume + volume(self.next_diameter) <= self.owed {
             let r = 0.5 * self.next_diameter;
             let span = |a: usize, lo: f64, hi: f64| if domain.periodic[a] { (lo, hi) } else { (lo + r, hi - r) };
             let ranges = [

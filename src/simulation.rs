@@ -430,7 +430,8 @@ impl Simulation {
         if !feed.active() || self.time < feed.next_time * (1.0 - 1e-12) {
             return;
         }
-        let fed = feed.place(self.time, &self.particles, &self.domain);
+        let inflow_volume = self.fluid.as_ref().map(|f| f.inflow_volume);
+        let fed = feed.place(self.time, inflow_volume, &self.particles, &self.domain);
         if fed.is_empty() {
             return;
         }
@@ -626,7 +627,7 @@ pub fn case_grid(case: &Case, domain: &Domain, d_max: f64) -> Result<Grid, CaseE
         [0, 1].map(|side| match case.file.fluid_face(axis, side) {
             FluidFaceSpec::Wall => FluidFace::Wall,
             FluidFaceSpec::Periodic => FluidFace::Periodic,
-            FluidFaceSpec::Inflow => FluidFace::Inflow(spec.inflow_velocity.unwrap_or(0.0)),
+            FluidFaceSpec::Inflow => FluidFace::Inflow(case.nominal_inflow_velocity()),
             FluidFaceSpec::Outflow => FluidFace::Outflow,
         })
     });
@@ -645,7 +646,8 @@ fn coupled_fluid(
     let grid = case_grid(case, domain, d_max)?;
     let h_min = grid.spacing.min();
     let mut limit = fluid_step_limit(figures, h_min);
-    if let (true, Some(inflow)) = (spec.inertia, spec.inflow_velocity) {
+    let inflow = case.nominal_inflow_velocity();
+    if spec.inertia && inflow > 0.0 {
         let courant = 0.25 * h_min / inflow;
         if courant < limit.0 {
             limit = (courant, format!("the inflow at {inflow:.3e} m/s crosses a quarter cell (Courant limit)"));
@@ -691,6 +693,7 @@ fn coupled_fluid(
         warm_start: true,
         self_correction: spec.self_correction,
         medium_resistance: case.file.filter.as_ref().map_or(0.0, |f| f.resistance),
+        inflow_pressure: spec.inflow_pressure,
     };
     let mut fluid = Fluid::new(grid, settings, particles, &body.gravity).map_err(|failure| {
         CaseError::new(
@@ -734,7 +737,7 @@ fn derive_figures(case: &Case, p: &Particles, body: &BodyForces, contact: &Conta
     let v_initial = p.velocity.iter().fold(0.0f64, |m, v| m.max(v.norm()));
     let g = body.gravity.iter().fold(0.0f64, |m, g| m.max(g.norm()));
     let fluid = &case.file.fluid;
-    let carried = if fluid.coupling { fluid.inflow_velocity.unwrap_or(0.0).abs() } else { 0.0 };
+    let carried = if fluid.coupling { case.nominal_inflow_velocity().abs() } else { 0.0 };
     let impact_speed = if body.drag && carried > 0.0 {
         (
             relaxation_range.1 * g + carried + v_initial,

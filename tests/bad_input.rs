@@ -381,3 +381,20 @@ fn shipped_cases_are_valid() {
     }
     assert!(checked >= 6, "only {checked} cases found");
 }
+
+/// Constant-pressure filtration: not with a fixed rate as well, and not
+/// without a medium whose resistance bounds the clean filter's rate.
+#[test]
+fn inflow_pressure_without_a_medium_or_with_a_rate_is_refused_with_key_and_fix() {
+    let inflow = |extra: &str| {
+        edit("coupling = false", &format!("coupling = false\n{extra}\n[fluid.boundaries]\nz_max = \"inflow\""))
+    };
+    let both =
+        format!("{}\n[filter]\nresistance = 1.0e10\n", inflow("inflow_velocity = 5.0e-3\ninflow_pressure = 5.0e4"));
+    assert_run_refused("inflow_rate_and_pressure", &both, &["fluid.inflow_pressure", "not both"]);
+    assert_run_refused(
+        "inflow_pressure_no_medium",
+        &inflow("inflow_pressure = 5.0e4"),
+        &["fluid.inflow_pressure", "[filter]"],
+    );
+}

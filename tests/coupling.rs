@@ -54,6 +54,7 @@ fn water(inertia: bool, self_correction: bool) -> sedem::fluid::FluidSettings {
         warm_start: true,
         self_correction,
         medium_resistance: 0.0,
+        inflow_pressure: None,
     }
 }
 
@@ -263,4 +264,38 @@ fn porosity_conserves_solid_volume_and_varies_continuously_across_faces() {
             previous = Some(porosity);
         }
     }
+}
+
+/// Constant-pressure filtration through the fixed bed of
+/// [`fixed_bed_pressure_drop_matches_carman_kozeny`] on a filter medium: held
+/// at the inflow pressure that a constant-rate run needs for 2e-4 m/s, the
+/// controlled inflow settles on that rate within 1 %, and the filtrate
+/// leaving below matches what came in.
+#[test]
+fn constant_pressure_filtration_finds_the_constant_rate_flow() {
+    let speed = 2.0e-4;
+    let rate_case = format!("{}[filter]\nresistance = 1.0e8\n", coupling::bed_case(speed));
+    let mut sim = simulation(&rate_case);
+    sim.advance_to(0.01).expect("stable");
+    let fluid = sim.fluid.as_ref().expect("coupled");
+    let pressure = fluid.inflow_pressure();
+    let medium = fluid.medium_pressure_drop(2, 0);
+    println!("constant rate {speed:e} m/s: inflow pressure {pressure:.4e} Pa, medium {medium:.4e} Pa");
+    let pressure_case =
+        rate_case.replace(&format!("inflow_velocity = {speed:e}"), &format!("inflow_pressure = {pressure:e}"));
+    assert_ne!(pressure_case, rate_case);
+    let mut sim = simulation(&pressure_case);
+    let start = sim.fluid.as_ref().expect("coupled").inflow_speed();
+    sim.advance_to(0.01).expect("stable");
+    let fluid = sim.fluid.as_ref().expect("coupled");
+    let (q, held) = (fluid.inflow_speed(), fluid.inflow_pressure());
+    let area = fluid.grid.cell_volume() / fluid.grid.spacing.z * (fluid.grid.cells[0] * fluid.grid.cells[1]) as f64;
+    let filtrate = fluid.outflow_rate() / area;
+    println!(
+        "constant pressure {pressure:.4e} Pa: inflow from {start:.4e} to {q:.4e} m/s, pressure held {held:.4e} Pa, \
+         filtrate {filtrate:.4e} m/s"
+    );
+    assert!((q / speed - 1.0).abs() < 0.01, "inflow {q:e} m/s against {speed:e}");
+    assert!((held / pressure - 1.0).abs() < 0.01, "pressure {held:e} Pa against {pressure:e}");
+    assert!((filtrate / q - 1.0).abs() < 1e-6, "filtrate {filtrate:e} m/s against the inflow {q:e}");
 }

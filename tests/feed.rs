@@ -109,7 +109,7 @@ fn a_full_slab_makes_the_feed_wait() {
     let mut sim = Simulation::new(&case, RunOptions::default()).expect("valid start");
     sim.advance_to(0.1).expect("stable");
     let feed = sim.feed.as_ref().expect("the case feeds");
-    let owed = feed.owed_volume(sim.time);
+    let owed = feed.owed_volume();
     println!("fed {:.4e} m^3 of {owed:.4e} owed", feed.fed_volume);
     assert!(feed.fed_volume < owed - volume(5.0e-5), "the slab should have filled");
     assert!(feed.fed > 0);

@@ -68,6 +68,10 @@ pub struct FluidSettings {
     /// outward superficial velocity q (Darcy), so the medium's pressure drop
     /// is mu R_m q.
     pub medium_resistance: f64,
+    /// Constant-pressure filtration: the pressure (Pa, above the outlet's)
+    /// held in the cell layer at the inflow face by adjusting the inflow
+    /// rate each fluid step (None: the inflow rate is fixed).
+    pub inflow_pressure: Option<f64>,
 }
 
 /// Wall-clock time in each part of the fluid step.
@@ -161,6 +165,8 @@ pub struct Fluid {
     pub boundary_impulse: Vec3,
     /// Fluid volume that has left through outflow faces (the filtrate), m^3.
     pub outflow_volume: f64,
+    /// Volume of fluid (suspension) that came in through the inflow faces, m^3.
+    pub inflow_volume: f64,
     /// Stage timings.
     pub counters: FluidCounters,
     /// The last step's report.
@@ -259,6 +265,7 @@ impl Fluid {
             steps: 0,
             boundary_impulse: Vec3::zeros(),
             outflow_volume: 0.0,
+            inflow_volume: 0.0,
             counters: FluidCounters::default(),
             last: ExchangeReport::default(),
             step_reason: String::new(),
@@ -495,6 +502,9 @@ impl Fluid {
         std::mem::swap(&mut self.previous_porosity, &mut self.porosity);
         std::mem::swap(&mut self.previous_face_porosity, &mut self.face_porosity);
         self.deposit_porosity(p);
+        if let Some(target) = self.settings.inflow_pressure {
+            self.hold_inflow_pressure(target);
+        }
         self.set_inflow_velocity();
         let t_porosity = clock.elapsed();
 
@@ -920,6 +930,7 @@ impl Fluid {
             }
         }
         self.outflow_volume += self.settings.time_step * self.outflow_rate();
+        self.inflow_volume += self.settings.time_step * self.inflow_rate();
         let residual = self.continuity_residual();
         let divergence = residual.iter().fold(0.0f64, |m, r| m.max(r.abs()));
         let after = residual.iter().map(|r| r * r).sum::<f64>().sqrt();
@@ -964,6 +975,56 @@ impl Fluid {
             p.fluid_acceleration[k] = (self.body_force - gradient) * (v * p.inv_mass[k]);
             if self.steps == 0 {
                 p.drag_factor[k] = self.drag_factor(p, k, &s);
+            }
+        }
+    }
+
+    /// Superficial speed of the inflow, m/s (zero without an inflow face).
+    pub fn inflow_speed(&self) -> f64 {
+        let speeds = self.grid.faces.iter().flatten().filter_map(|f| match f {
+            FluidFace::Inflow(q) => Some(*q),
+            _ => None,
+        });
+        speeds.fold(0.0, f64::max)
+    }
+
+    /// Volume flow in through the inflow faces, m^3/s.
+    pub fn inflow_rate(&self) -> f64 {
+        let mut rate = 0.0;
+        for a in 0..3 {
+            let cells = self.grid.cells[(a + 1) % 3] * self.grid.cells[(a + 2) % 3];
+            let area = self.grid.cell_volume() / self.grid.spacing[a] * cells as f64;
+            for face in &self.grid.faces[a] {
+                if let FluidFace::Inflow(q) = face {
+                    rate += q * area;
+                }
+            }
+        }
+        rate
+    }
+
+    /// Mean pressure of the cell layer at the z_max face, Pa: the pressure
+    /// that constant-pressure filtration holds.
+    pub fn inflow_pressure(&self) -> f64 {
+        let [nx, ny, nz] = self.grid.cells;
+        let top = &self.pressure[(nz - 1) * nx * ny..];
+        top.iter().sum::<f64>() / top.len() as f64
+    }
+
+    /// Sets the inflow rate for the coming step so that the inflow pressure
+    /// becomes `target` (Pa). Through medium and cake the creeping flow obeys
+    /// Darcy's law, pressure proportional to rate, so the rate is scaled by
+    /// target / measured, the factor bounded to [1/2, 2] per step so that a
+    /// start-up transient cannot swing it.
+    fn hold_inflow_pressure(&mut self, target: f64) {
+        let measured = self.inflow_pressure();
+        if self.steps == 0 || measured <= 0.0 {
+            return;
+        }
+        let speed = self.inflow_speed() * (target / measured).clamp(0.5, 2.0);
+        for face in self.grid.faces.iter_mut().flatten() {
+            if let FluidFace::Inflow(q) = face {
+                *q = speed;
             }
         }
     }
@@ -1046,6 +1107,7 @@ impl SelfMobility {
             warm_start: true,
             self_correction: false,
             medium_resistance: 0.0,
+            inflow_pressure: None,
         };
         let box_volume = grid.cell_volume() * (N * N * N) as f64;
         let hasimoto = 2.8373 / (6.0 * std::f64::consts::PI * viscosity * box_volume.cbrt());
@@ -1131,6 +1193,7 @@ mod tests {
             warm_start: true,
             self_correction: false,
             medium_resistance: 0.0,
+            inflow_pressure: None,
         };
         let mut fluid = Fluid::new(grid, settings, &mut Particles::default(), &[]).expect("fluid");
         let (gamma, omega) = (3.0, 5.0);

@@ -98,7 +98,7 @@ pub fn write_summary(
         "feed": sim.feed.as_ref().map(|f| json!({
             "particles_fed": f.fed,
             "fed_volume_m3": f.fed_volume,
-            "owed_volume_m3": f.owed_volume(sim.time),
+            "owed_volume_m3": f.owed_volume(),
         })),
         "smallest_step_s": sim.smallest_step(),
         "at_rest_since_s": sim.at_rest_since(),
