@@ -2,7 +2,9 @@
 //! `shared/peers/lammps/settle_big.in`): particle-steps per second per
 //! 20,000-step segment, on 1 and 2 threads.
 //!
-//!     cargo bench --bench throughput -- [10k|100k] [segments]
+//!     cargo bench --bench throughput -- [10k|100k] [segments] [threads]
+//!
+//! (threads: 1 or 2; both by default).
 //!
 //! `benches/vs_lammps.sh` runs it beside LAMMPS on the same machine.
 
@@ -25,6 +27,10 @@ fn main() {
     let args: Vec<String> = std::env::args().skip(1).filter(|a| a != "--bench").collect();
     let size = args.first().map_or("10k", String::as_str);
     let segments: usize = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(4);
+    let thread_counts: Vec<usize> = match args.get(2).and_then(|s| s.parse().ok()) {
+        Some(threads) => vec![threads],
+        None => vec![1, 2],
+    };
     let (nx, ny, nz) = match size {
         "100k" => (100, 40, 25),
         _ => (20, 20, 25),
@@ -34,7 +40,7 @@ fn main() {
         "{:>7} {:>7} {:>4} {:>7} {:>9} {:>13} {:>9}",
         "N", "threads", "seg", "steps", "wall [s]", "Mpart-step/s", "contacts"
     );
-    for threads in [1, 2] {
+    for threads in thread_counts {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("thread pool");
         pool.install(|| {
             let options = RunOptions { parallel: threads > 1, ..Default::default() };

@@ -8,6 +8,9 @@
 //! the fixed point of the map is exact force balance F_contact = -m g_eff
 //! for any step, so resting overlaps do not depend on the step.
 
+#[cfg(target_arch = "x86_64")]
+mod avx2;
+
 use crate::contact::{ContactStats, normal};
 use crate::particles::{Particles, Vec3};
 use rayon::prelude::*;
@@ -101,13 +104,46 @@ impl DriftReport {
 }
 
 /// The integrator's per-particle coefficients for the current step size.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone)]
 pub struct Integrator {
-    flight: Vec<FlightCoefficients>,
+    /// Per particle, the [`FlightCoefficients`] for the current step, one
+    /// array per coefficient (so that four particles' load as one vector).
+    decay: Vec<f64>,
+    reach: Vec<f64>,
+    settle: Vec<f64>,
     /// Rotating runs with drag: e^(-dt / tau_r) per particle, with the
     /// rotational relaxation time tau_r = I / (8 pi mu r^3) = 0.3 tau.
     spin_decay: Vec<f64>,
     for_step: f64,
+    /// Run the drift's AVX2 kernel (where the CPU has AVX2; same results).
+    wide: bool,
+}
+
+impl Default for Integrator {
+    /// An integrator that uses the AVX2 kernel if this CPU has it.
+    fn default() -> Self {
+        Integrator {
+            decay: Vec::new(),
+            reach: Vec::new(),
+            settle: Vec::new(),
+            spin_decay: Vec::new(),
+            for_step: 0.0,
+            wide: has_avx2(),
+        }
+    }
+}
+
+/// Whether this CPU runs the drift's AVX2 kernel: detected at run time, so
+/// one binary serves every x86-64 machine.
+fn has_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
 }
 
 /// Rotational over translational Stokes relaxation time of a sphere:
@@ -115,20 +151,30 @@ pub struct Integrator {
 pub const SPIN_RELAXATION_RATIO: f64 = 0.3;
 
 impl Integrator {
+    /// The same integrator restricted to its scalar kernels (`false`), or
+    /// allowed the AVX2 kernel where the CPU has it (`true`): the two give
+    /// the same numbers to the bit, which a test checks.
+    pub fn with_vector_kernels(mut self, allowed: bool) -> Self {
+        self.wide = allowed && has_avx2();
+        self
+    }
+
     /// Marks the cached coefficients stale (after the particles were reordered).
     pub fn invalidate(&mut self) {
         self.for_step = f64::NAN;
     }
 
     fn prepare(&mut self, p: &Particles, body: &BodyForces, dt: f64) {
-        if body.drag && (self.for_step != dt || self.flight.len() != p.len()) {
-            self.flight.clear();
-            if p.coupled() {
-                let taus = p.relaxation_time.iter().zip(&p.drag_factor);
-                self.flight.extend(taus.map(|(&tau, &f)| FlightCoefficients::new(dt, tau / f)));
-            } else {
-                self.flight.extend(p.relaxation_time.iter().map(|&tau| FlightCoefficients::new(dt, tau)));
-            }
+        if body.drag && (self.for_step != dt || self.decay.len() != p.len()) {
+            let coupled = p.coupled();
+            let flight = |k: usize| {
+                let tau = if coupled { p.relaxation_time[k] / p.drag_factor[k] } else { p.relaxation_time[k] };
+                FlightCoefficients::new(dt, tau)
+            };
+            let flights: Vec<FlightCoefficients> = (0..p.len()).map(flight).collect();
+            self.decay = flights.iter().map(|c| c.decay).collect();
+            self.reach = flights.iter().map(|c| c.reach).collect();
+            self.settle = flights.iter().map(|c| c.settle).collect();
             self.spin_decay.clear();
             if p.rotates() {
                 self.spin_decay
@@ -159,7 +205,10 @@ impl Integrator {
         } = p;
         let step = Drift {
             dt,
-            flight: &self.flight,
+            decay: &self.decay,
+            reach: &self.reach,
+            settle: &self.settle,
+            wide: self.wide,
             gravity: &body.gravity,
             force,
             inv_mass,
@@ -255,13 +304,39 @@ impl Integrator {
     }
 }
 
-/// Particles per parallel task.
+/// Particles per parallel task (a multiple of [`LANES`]).
 const CHUNK: usize = 2048;
+
+/// The drift's dissipation is summed in this many partial sums, particle k
+/// into sum k % LANES, whichever kernel runs: four particles at a time in
+/// the AVX2 kernel, one in the scalar loop, to the same bits.
+pub(crate) const LANES: usize = 4;
+
+/// The running sums and maxima of a drift (squares for the maxima).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct DriftSums {
+    pub(crate) dissipated: [f64; LANES],
+    pub(crate) max_speed2: f64,
+    pub(crate) max_dx2: f64,
+    pub(crate) max_moved2: f64,
+    pub(crate) finite: bool,
+}
+
+impl Default for DriftSums {
+    fn default() -> Self {
+        DriftSums { dissipated: [0.0; LANES], max_speed2: 0.0, max_dx2: 0.0, max_moved2: 0.0, finite: true }
+    }
+}
 
 /// Shared inputs of one drift.
 struct Drift<'a> {
     dt: f64,
-    flight: &'a [FlightCoefficients],
+    /// Per particle, the flight coefficients (see [`FlightCoefficients`]).
+    decay: &'a [f64],
+    reach: &'a [f64],
+    settle: &'a [f64],
+    /// Whether the AVX2 kernel runs the plain drag drift.
+    wide: bool,
     gravity: &'a [Vec3],
     force: &'a [Vec3],
     inv_mass: &'a [f64],
@@ -303,7 +378,11 @@ impl Drift<'_> {
             &self.mass[span.clone()],
             &self.material[span.clone()],
         );
-        let flight = if DRAG { &self.flight[span.clone()] } else { &[] };
+        let (decay, reach, settle) = if DRAG {
+            (&self.decay[span.clone()], &self.reach[span.clone()], &self.settle[span.clone()])
+        } else {
+            (&[][..], &[][..], &[][..])
+        };
         let (fluid_velocity, fluid_acceleration, impulse) = if FLUID {
             (&self.fluid_velocity[span.clone()], &self.fluid_acceleration[span.clone()], &mut impulse[..n])
         } else {
@@ -311,13 +390,33 @@ impl Drift<'_> {
         };
         let reference = if self.reference.is_empty() { &[][..] } else { &self.reference[span] };
         let half = 0.5 * self.dt;
-        let (mut dissipated, mut max_speed2, mut max_dx2, mut max_moved2, mut finite) =
-            (0.0, 0.0f64, 0.0f64, 0.0f64, true);
-        for k in 0..n {
+        let mut sums = DriftSums::default();
+        let mut start = 0;
+        if DRAG && !FLUID && self.wide {
+            #[cfg(target_arch = "x86_64")]
+            {
+                let inputs = avx2::Inputs {
+                    half,
+                    gravity: self.gravity,
+                    force,
+                    inv_mass,
+                    mass,
+                    material,
+                    decay,
+                    reach,
+                    settle,
+                    reference,
+                };
+                // SAFETY: `wide` is set only where the CPU has AVX2.
+                start = unsafe { avx2::drift::<SPEED>(&inputs, x, low, v, speed, &mut sums) };
+            }
+        }
+        let DriftSums { mut dissipated, mut max_speed2, mut max_dx2, mut max_moved2, mut finite } = sums;
+        for k in start..n {
             let mut g = self.gravity[material[k] as usize];
             let v0 = v[k] + force[k] * (inv_mass[k] * half);
             let (dx, v1) = if FLUID {
-                let c = flight[k];
+                let c = FlightCoefficients { decay: decay[k], reach: reach[k], settle: settle[k] };
                 let u = fluid_velocity[k];
                 if inv_mass[k] == 0.0 {
                     // A fixed particle stays put and only resists the flow.
@@ -331,8 +430,7 @@ impl Drift<'_> {
                 impulse[k] -= relative * (mass[k] * (1.0 - c.decay) / c.reach);
                 (u * self.dt + relative, u + w0 * c.decay + g * c.reach)
             } else if DRAG {
-                let c = flight[k];
-                (v0 * c.reach + g * c.settle, v0 * c.decay + g * c.reach)
+                (v0 * reach[k] + g * settle[k], v0 * decay[k] + g * reach[k])
             } else {
                 (v0 * self.dt + g * (half * self.dt), v0 + g * self.dt)
             };
@@ -342,7 +440,7 @@ impl Drift<'_> {
             low[k] = increment - (x1 - x[k]);
             let speed2 = v1.norm_squared();
             if DRAG {
-                dissipated += mass[k] * (0.5 * (v0.norm_squared() - speed2) + g.dot(&dx));
+                dissipated[k % LANES] += mass[k] * (0.5 * (v0.norm_squared() - speed2) + g.dot(&dx));
             }
             finite &= (x1.x + x1.y + x1.z).is_finite() & speed2.is_finite();
             // Plain comparisons, not f64::max: a NaN is caught by `finite`,
@@ -361,7 +459,7 @@ impl Drift<'_> {
             }
         }
         DriftReport {
-            dissipated,
+            dissipated: (dissipated[0] + dissipated[1]) + (dissipated[2] + dissipated[3]),
             max_speed: max_speed2,
             max_displacement: max_dx2,
             max_moved: max_moved2,
@@ -485,6 +583,43 @@ impl StepControl {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The AVX2 drift (where this CPU has it) and the scalar loop give the
+    /// same state and report to the bit, with two materials mixed within
+    /// blocks, a range that is not a whole number of blocks, and speeds kept.
+    #[test]
+    fn vector_and_scalar_drifts_agree_to_the_bit() {
+        let mut p = Particles::default();
+        for k in 0..203 {
+            let s = k as f64;
+            let position = Vec3::new(1e-3 + 1e-5 * (s * 0.37).sin(), 2e-3 + 1e-5 * s, 1e-3 * (1.0 + (s * 0.11).cos()));
+            let velocity = Vec3::new((s * 1.3).sin(), (s * 0.7).cos(), -(s * 0.05)) * 1e-2;
+            p.push(u16::from(k % 5 == 0), 5e-5 * (1.0 + 0.01 * s), 2500.0, position, velocity);
+            p.force[k] = Vec3::new((s * 2.1).cos(), (s * 0.3).sin(), 1.0 + (s * 0.9).sin()) * 1e-8;
+            p.relaxation_time[k] = relaxation_time(p.mass[k], p.radius[k], 1e-3);
+        }
+        let reference: Vec<Vec3> = p.position.iter().map(|x| x * (1.0 - 1e-9)).collect();
+        let body = BodyForces { gravity: vec![Vec3::new(0.0, 0.0, -5.9), Vec3::new(0.1, 0.0, -9.81)], drag: true };
+        for track_speed in [false, true] {
+            let (mut scalar, mut wide) = (p.clone(), p.clone());
+            let mut plain = Integrator::default().with_vector_kernels(false);
+            let mut vector = Integrator::default();
+            for _ in 0..3 {
+                let a = plain.kick_drift(&mut scalar, &body, 1e-6, &reference, track_speed, false);
+                let b = vector.kick_drift(&mut wide, &body, 1e-6, &reference, track_speed, false);
+                assert_eq!(a.dissipated.to_bits(), b.dissipated.to_bits());
+                assert_eq!(
+                    (a.max_speed, a.max_displacement, a.max_moved),
+                    (b.max_speed, b.max_displacement, b.max_moved)
+                );
+                assert_eq!(a.non_finite, b.non_finite);
+            }
+            assert_eq!(scalar.position, wide.position);
+            assert_eq!(scalar.position_low, wide.position_low);
+            assert_eq!(scalar.velocity, wide.velocity);
+            assert_eq!(scalar.speed, wide.speed);
+        }
+    }
 
     /// The series branch (s < 0.1) must join the direct formula, and for tiny
     /// s match its leading terms: lag = tau s^2 (1/2 - s/6) to 1e-12.
