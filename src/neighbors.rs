@@ -29,10 +29,15 @@ pub struct NeighborList {
     /// arrays such as the contact history.
     pair_starts: Vec<u32>,
     neighbors: Vec<u32>,
+    /// The half list flattened: pair p joins slot `pair_first[p]` to its
+    /// later neighbour `pair_second[p]`, in pair-index order, so the force
+    /// loop runs over pairs without a loop per particle.
+    pair_first: Vec<u32>,
+    pair_second: Vec<u32>,
     /// Per slot, bit w set if wall w of the domain is within r + skin.
     wall_mask: Vec<u8>,
-    /// Per slot, whether a later neighbour is nearest through a periodic face.
-    wraps: Vec<bool>,
+    /// The slots with a nonzero wall mask, ascending.
+    near_walls: Vec<u32>,
     reference: Vec<Vec3>,
     /// Number of builds so far.
     pub builds: u64,
@@ -86,8 +91,10 @@ impl NeighborList {
             later: Vec::new(),
             pair_starts: vec![0],
             neighbors: Vec::new(),
+            pair_first: Vec::new(),
+            pair_second: Vec::new(),
             wall_mask: Vec::new(),
-            wraps: Vec::new(),
+            near_walls: Vec::new(),
             reference: Vec::new(),
             builds: 0,
         }
@@ -125,13 +132,19 @@ impl NeighborList {
         self.wall_mask[i]
     }
 
-    /// Whether some neighbour in [`NeighborList::later_of`]`(i)` is nearest
-    /// through a periodic face; if not, the plain difference of the centres
-    /// is the minimum-image separation for all of them until the next build
-    /// (no pair can move half a box between builds).
+    /// The pairs `pairs` (pair indices): their earlier and their later
+    /// slots.
     #[inline(always)]
-    pub fn wraps(&self, i: usize) -> bool {
-        self.wraps[i]
+    pub fn pairs(&self, pairs: std::ops::Range<usize>) -> (&[u32], &[u32]) {
+        (&self.pair_first[pairs.clone()], &self.pair_second[pairs])
+    }
+
+    /// The slots among `slots` that have walls near (a nonzero
+    /// [`NeighborList::walls_of`]), ascending.
+    pub fn near_walls(&self, slots: std::ops::Range<usize>) -> &[u32] {
+        let from = self.near_walls.partition_point(|&k| (k as usize) < slots.start);
+        let to = self.near_walls.partition_point(|&k| (k as usize) < slots.end);
+        &self.near_walls[from..to]
     }
 
     /// The skin, m.
@@ -209,17 +222,16 @@ impl NeighborList {
         self.later.clear();
         self.pair_starts.clear();
         self.pair_starts.push(0);
-        self.wraps.clear();
+        self.pair_first.clear();
+        self.pair_second.clear();
         self.neighbors.clear();
         for (i, l) in lists.iter().enumerate() {
             // Cells are visited in ascending order and slots are sorted by
             // cell, so each list is ascending and the later slots are a suffix.
             let split = l.partition_point(|&j| (j as usize) < i);
             self.later.push((self.neighbors.len() + split) as u32);
-            self.wraps.push(l[split..].iter().any(|&j| {
-                let j = j as usize;
-                domain.separation(&position[i], &position[j], &lengths) != position[i] - position[j]
-            }));
+            self.pair_first.extend(std::iter::repeat_n(i as u32, l.len() - split));
+            self.pair_second.extend_from_slice(&l[split..]);
             self.neighbors.extend_from_slice(l);
             self.offsets.push(self.neighbors.len() as u32);
             let pairs = self.pair_starts[i] + (l.len() - split) as u32;
@@ -234,6 +246,8 @@ impl NeighborList {
                 .filter(|(_, w)| w.distance(x) < r + skin)
                 .fold(0u8, |mask, (k, _)| mask | (1 << k))
         }));
+        self.near_walls.clear();
+        self.near_walls.extend((0..p.len() as u32).filter(|&k| self.wall_mask[k as usize] != 0));
         self.reference.clone_from(&p.position);
         self.builds += 1;
     }
@@ -246,8 +260,9 @@ mod tests {
     use rand::{Rng, SeedableRng};
 
     /// The list must hold exactly the pairs a brute-force O(N^2) search finds,
-    /// in ascending order with the later slots apart and those that wrap
-    /// flagged, for a polydisperse (10:1) set in a box periodic in x and y.
+    /// in ascending order with the later slots apart and flattened into the
+    /// pair arrays in pair-index order, for a polydisperse (10:1) set in a
+    /// box periodic in x and y, pairs through the periodic faces included.
     #[test]
     fn list_matches_brute_force_with_periodic_polydisperse_particles() {
         let spec = DomainSpec {
@@ -287,13 +302,18 @@ mod tests {
             assert_eq!(got, expected, "particle {i}");
             let later: Vec<u32> = expected.into_iter().filter(|&j| j as usize > i).collect();
             assert_eq!(list.later_of(i), later, "later neighbours of particle {i}");
-            let wraps = later.iter().any(|&j| {
-                let (a, b) = (p.position[i], p.position[j as usize]);
-                domain.separation(&a, &b, &lengths) != a - b
-            });
-            assert_eq!(list.wraps(i), wraps, "wrapping of particle {i}");
-            wrapped += wraps as usize;
+            let (first, second) = list.pairs(list.pair_start(i)..list.pair_start(i + 1));
+            assert!(first.iter().all(|&k| k as usize == i));
+            assert_eq!(second, later, "flattened pairs of particle {i}");
+            wrapped += later
+                .iter()
+                .filter(|&&j| {
+                    let (a, b) = (p.position[i], p.position[j as usize]);
+                    domain.separation(&a, &b, &lengths) != a - b
+                })
+                .count();
         }
+        assert_eq!(list.pair_first.len(), list.pair_count());
         assert!(wrapped > 0, "the test must cover pairs through the periodic faces");
     }
 }

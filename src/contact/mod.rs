@@ -717,18 +717,16 @@ impl MinImage {
         MinImage { half: [x.0, y.0, z.0], length: [x.1, y.1, z.1] }
     }
 
+    /// Written as selects, not branches: the pair screen runs it on every
+    /// listed pair, and which of them wrap has no pattern a branch predictor
+    /// could learn.
     #[inline(always)]
     fn separation(&self, a: &Vec3, b: &Vec3) -> Vec3 {
         let mut d = a - b;
         for axis in 0..3 {
-            let shift = if d[axis] > self.half[axis] {
-                self.length[axis]
-            } else if d[axis] < -self.half[axis] {
-                -self.length[axis]
-            } else {
-                0.0
-            };
-            d[axis] -= shift;
+            let up = if d[axis] > self.half[axis] { self.length[axis] } else { 0.0 };
+            let down = if d[axis] < -self.half[axis] { self.length[axis] } else { 0.0 };
+            d[axis] = (d[axis] - up) + down;
         }
         d
     }
@@ -810,61 +808,55 @@ impl Loop<'_> {
     }
 
     /// Forces of the span's slots and their reactions. The screen of the
-    /// listed pairs is the hot loop; touching pairs, gaps and walls are rare
-    /// next to it and kept out of line so that it stays in registers.
+    /// span's pairs is the hot loop: one pass over the flattened half list,
+    /// with no loop per particle, whose branch is taken only where a pair
+    /// touches (or its gap is timed); touching pairs, gaps and walls are rare
+    /// next to it and kept out of line so that it stays in registers. A
+    /// slot's own pair forces are summed apart and added once, after the
+    /// reactions of the earlier slots, then its walls' force.
     fn run<D: NormalDamping, const TRACK_GAPS: bool, const FULL: bool>(&self, span: Span<'_>) -> ContactStats {
         span.force.fill(Vec3::zeros());
         span.torque.fill(Vec3::zeros());
         span.spill.clear();
         let mut stats = ContactStats::none();
         let mut span = span;
-        for k in 0..span.force.len() {
-            let i = span.start + k;
-            let mut f = if self.neighbors.wraps(i) {
-                self.pairs_of::<D, TRACK_GAPS, FULL, true>(&mut span, i, &mut stats)
-            } else {
-                self.pairs_of::<D, TRACK_GAPS, FULL, false>(&mut span, i, &mut stats)
-            };
-            let near_walls = self.neighbors.walls_of(i);
-            if near_walls != 0 {
-                f += self.on_walls::<D, TRACK_GAPS, FULL>(&mut span, i, near_walls, &mut stats);
-            }
-            // The earlier slots' reactions on i are already in.
-            span.force[k] += f;
-        }
-        stats
-    }
-
-    /// Force on `i` from its later neighbours, with their reactions; `WRAP`
-    /// if some are nearest through a periodic face (most particles are not
-    /// near one and skip the minimum image).
-    #[inline(always)]
-    fn pairs_of<D: NormalDamping, const TRACK_GAPS: bool, const FULL: bool, const WRAP: bool>(
-        &self,
-        span: &mut Span<'_>,
-        i: usize,
-        stats: &mut ContactStats,
-    ) -> Vec3 {
-        let (xi, ri) = (self.position[i], self.radius[i]);
-        let mut f = Vec3::zeros();
-        let first_pair = if FULL { self.neighbors.pair_start(i) } else { 0 };
-        for (k, &j) in self.neighbors.later_of(i).iter().enumerate() {
-            let j = j as usize;
-            let n = if WRAP { self.image.separation(&xi, &self.position[j]) } else { xi - self.position[j] };
-            let rsum = ri + self.radius[j];
+        let slots = span.start..span.start + span.force.len();
+        let first_pair = self.neighbors.pair_start(slots.start);
+        let (firsts, seconds) = self.neighbors.pairs(first_pair..self.neighbors.pair_start(slots.end));
+        // The slot whose pair forces are being summed, and their sum.
+        let (mut owner, mut sum) = (usize::MAX, Vec3::zeros());
+        for (p, (&i, &j)) in firsts.iter().zip(seconds).enumerate() {
+            let (i, j) = (i as usize, j as usize);
+            let n = self.image.separation(&self.position[i], &self.position[j]);
+            let rsum = self.radius[i] + self.radius[j];
             let dist2 = n.norm_squared();
             let cut = if FULL { rsum + self.step.reach } else { rsum };
             if dist2 < cut * cut {
-                f += if FULL {
-                    self.rough_pair::<D, TRACK_GAPS>(span, i, j, first_pair + k, &n, rsum, dist2, stats)
+                let f = if FULL {
+                    self.rough_pair::<D, TRACK_GAPS>(&mut span, i, j, first_pair + p, &n, rsum, dist2, &mut stats)
                 } else {
-                    self.pair::<D, TRACK_GAPS>(span, i, j, &n, rsum, dist2, stats)
+                    self.pair::<D, TRACK_GAPS>(&mut span, i, j, &n, rsum, dist2, &mut stats)
                 };
+                if i != owner {
+                    if owner != usize::MAX {
+                        span.force[owner - slots.start] += sum;
+                    }
+                    (owner, sum) = (i, Vec3::zeros());
+                }
+                sum += f;
             } else if TRACK_GAPS {
-                self.gap::<D>(i, j, rsum, dist2, stats);
+                self.gap::<D>(i, j, rsum, dist2, &mut stats);
             }
         }
-        f
+        if owner != usize::MAX {
+            span.force[owner - slots.start] += sum;
+        }
+        for &i in self.neighbors.near_walls(slots.clone()) {
+            let i = i as usize;
+            let f = self.on_walls::<D, TRACK_GAPS, FULL>(&mut span, i, self.neighbors.walls_of(i), &mut stats);
+            span.force[i - slots.start] += f;
+        }
+        stats
     }
 
     /// Adds the reaction (`force`, `torque`) on the later slot `j`: at once
