@@ -10,29 +10,12 @@
 //! so the results are the same to the bit; dissipation goes into the same
 //! four partial sums. A CPU without AVX2 runs the scalar loop.
 
-use super::{DriftSums, LANES};
+use super::{Drift, DriftSums, LANES};
 use crate::particles::Vec3;
 use std::arch::x86_64::*;
 
 // The kernel reads `&[Vec3]` as consecutive f64 triples.
 const _: () = assert!(std::mem::size_of::<Vec3>() == 3 * std::mem::size_of::<f64>());
-
-/// What the drift reads besides the state it updates (the slices of one
-/// range, all of its length; `reference` may be empty).
-pub(super) struct Inputs<'a> {
-    /// Half the step, s.
-    pub half: f64,
-    /// Effective gravity per material, m/s^2.
-    pub gravity: &'a [Vec3],
-    pub force: &'a [Vec3],
-    pub inv_mass: &'a [f64],
-    pub mass: &'a [f64],
-    pub material: &'a [u16],
-    pub decay: &'a [f64],
-    pub reach: &'a [f64],
-    pub settle: &'a [f64],
-    pub reference: &'a [Vec3],
-}
 
 /// Four particles' vectors, one register per component.
 #[derive(Clone, Copy)]
@@ -139,7 +122,8 @@ fn max_lane(a: __m256d) -> f64 {
 /// The CPU must have AVX2.
 #[target_feature(enable = "avx2")]
 pub(super) unsafe fn drift<const SPEED: bool>(
-    inputs: &Inputs<'_>,
+    step: &Drift<'_>,
+    first: usize,
     x: &mut [Vec3],
     low: &mut [Vec3],
     v: &mut [Vec3],
@@ -147,28 +131,37 @@ pub(super) unsafe fn drift<const SPEED: bool>(
     sums: &mut DriftSums,
 ) -> usize {
     let n = x.len();
+    let span = first..first + n;
+    let (force, inv_mass, mass, material) = (
+        &step.force[span.clone()],
+        &step.inv_mass[span.clone()],
+        &step.mass[span.clone()],
+        &step.material[span.clone()],
+    );
+    let (decay, reach, settle) = (&step.decay[span.clone()], &step.reach[span.clone()], &step.settle[span.clone()]);
+    let reference = if step.reference.is_empty() { &[][..] } else { &step.reference[span] };
     let blocks = n / LANES * LANES;
     let zero = _mm256_setzero_pd();
-    let half = _mm256_set1_pd(inputs.half);
+    let half = _mm256_set1_pd(0.5 * step.dt);
     let one_half = _mm256_set1_pd(0.5);
     let (mut dissipated, mut max_speed2, mut max_dx2, mut max_moved2, mut probe) = (zero, zero, zero, zero, zero);
-    let listed = !inputs.reference.is_empty();
+    let listed = !reference.is_empty();
     for k in (0..blocks).step_by(LANES) {
-        let m = &inputs.material[k..k + LANES];
+        let m = &material[k..k + LANES];
         let g = if m[1..].iter().all(|&o| o == m[0]) {
-            let g = inputs.gravity[m[0] as usize];
+            let g = step.gravity[m[0] as usize];
             Lanes { x: _mm256_set1_pd(g.x), y: _mm256_set1_pd(g.y), z: _mm256_set1_pd(g.z) }
         } else {
-            let g: [Vec3; LANES] = std::array::from_fn(|l| inputs.gravity[m[l] as usize]);
+            let g: [Vec3; LANES] = std::array::from_fn(|l| step.gravity[m[l] as usize]);
             Lanes {
                 x: _mm256_setr_pd(g[0].x, g[1].x, g[2].x, g[3].x),
                 y: _mm256_setr_pd(g[0].y, g[1].y, g[2].y, g[3].y),
                 z: _mm256_setr_pd(g[0].z, g[1].z, g[2].z, g[3].z),
             }
         };
-        let kick = _mm256_mul_pd(load4(inputs.inv_mass, k), half);
-        let v0 = add(load(v, k), scale(load(inputs.force, k), kick));
-        let (decay, reach, settle) = (load4(inputs.decay, k), load4(inputs.reach, k), load4(inputs.settle, k));
+        let kick = _mm256_mul_pd(load4(inv_mass, k), half);
+        let v0 = add(load(v, k), scale(load(force, k), kick));
+        let (decay, reach, settle) = (load4(decay, k), load4(reach, k), load4(settle, k));
         let dx = add(scale(v0, reach), scale(g, settle));
         let v1 = add(scale(v0, decay), scale(g, reach));
         // Compensated (Fast2Sum) update of the centre: x + low += dx.
@@ -178,7 +171,7 @@ pub(super) unsafe fn drift<const SPEED: bool>(
         let low1 = sub(increment, sub(x1, x0));
         let speed2 = dot(v1, v1);
         let work = _mm256_mul_pd(
-            load4(inputs.mass, k),
+            load4(mass, k),
             _mm256_add_pd(_mm256_mul_pd(one_half, _mm256_sub_pd(dot(v0, v0), speed2)), dot(g, dx)),
         );
         dissipated = _mm256_add_pd(dissipated, work);
@@ -187,7 +180,7 @@ pub(super) unsafe fn drift<const SPEED: bool>(
         max_speed2 = larger(speed2, max_speed2);
         max_dx2 = larger(dot(dx, dx), max_dx2);
         if listed {
-            let moved = sub(x1, load(inputs.reference, k));
+            let moved = sub(x1, load(reference, k));
             max_moved2 = larger(dot(moved, moved), max_moved2);
         }
         store(x1, x, k);

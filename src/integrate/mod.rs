@@ -395,20 +395,8 @@ impl Drift<'_> {
         if DRAG && !FLUID && self.wide {
             #[cfg(target_arch = "x86_64")]
             {
-                let inputs = avx2::Inputs {
-                    half,
-                    gravity: self.gravity,
-                    force,
-                    inv_mass,
-                    mass,
-                    material,
-                    decay,
-                    reach,
-                    settle,
-                    reference,
-                };
                 // SAFETY: `wide` is set only where the CPU has AVX2.
-                start = unsafe { avx2::drift::<SPEED>(&inputs, x, low, v, speed, &mut sums) };
+                start = unsafe { avx2::drift::<SPEED>(self, first, x, low, v, speed, &mut sums) };
             }
         }
         let DriftSums { mut dissipated, mut max_speed2, mut max_dx2, mut max_moved2, mut finite } = sums;
