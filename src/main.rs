@@ -252,6 +252,17 @@ fn check_command(path: PathBuf) -> ExitCode {
                 fluid.settings.drag.name(),
                 if fluid.self_mobility.is_some() { ", self-induced velocity removed" } else { "" }
             );
+            match fluid.settings.inflow_pressure {
+                Some(dp) => println!(
+                    "  inflow                 held at {dp:.4e} Pa (constant pressure), starting at the clean \
+                     medium's {:.4e} m/s",
+                    fluid.inflow_speed()
+                ),
+                None if fluid.inflow_speed() > 0.0 => {
+                    println!("  inflow                 {:.4e} m/s (constant rate)", fluid.inflow_speed())
+                }
+                None => {}
+            }
             for w in &fluid.warnings {
                 println!("  warning: {w}");
             }
@@ -259,7 +270,8 @@ fn check_command(path: PathBuf) -> ExitCode {
     }
     if let Some(feed) = &sim.feed {
         println!(
-            "  feed                   {:.4e} m^3/s of solid entering at {:.4e} m/s, inserted every {:.4e} s{}",
+            "  feed                   {:.4e} m^3/s of solid at the starting inflow, entering at {:.4e} m/s, inserted \
+             every {:.4e} s{}",
             feed.rate,
             -feed.entry_velocity.z,
             feed.interval,
