@@ -85,8 +85,12 @@ pub struct LayerDiagnostics {
     pub cake_porosity: f64,
     /// Mass of the mobile particles whose centres lie in the cake, kg.
     pub cake_mass: f64,
-    /// Dynamic pressure drop from the cake top to the outlet, Pa (coupled
-    /// runs; NaN decoupled).
+    /// Dynamic pressure drop to the outlet from one cell above the cake top,
+    /// Pa (coupled runs; NaN decoupled): the drag of the cake's top spheres
+    /// is spread over the face nodes up to a cell above them, so the grid's
+    /// pressure has taken the whole cake there. The suspension in that cell
+    /// adds its buoyant weight, (1 - eps) (rho_s - rho) g h, ~0.3 Pa at a
+    /// tenth solid fraction in cells of 0.2 mm.
     pub pressure_drop: f64,
     /// Its part across the cake, Pa.
     pub cake_pressure_drop: f64,
@@ -106,7 +110,7 @@ impl LayerDiagnostics {
         ("cake_height", "m", "cake height above the filter medium"),
         ("cake_porosity", "1", "mean porosity of the cake"),
         ("cake_mass", "kg", "mass of the particles in the cake"),
-        ("pressure_drop", "Pa", "pressure drop from the cake top to the outlet"),
+        ("pressure_drop", "Pa", "pressure drop from one cell above the cake top to the outlet"),
         ("cake_pressure_drop", "Pa", "pressure drop across the cake"),
         ("medium_pressure_drop", "Pa", "pressure drop across the filter medium"),
         ("filtrate_velocity", "m s-1", "superficial filtrate velocity through the medium"),
@@ -206,7 +210,7 @@ pub fn measure(
         filtrate_volume: f64::NAN,
     };
     if let Some(fluid) = fluid {
-        let total = fluid.mean_pressure_at(cake_top);
+        let total = fluid.mean_pressure_at(cake_top + grid.spacing.z);
         let medium = fluid.medium_pressure_drop(2, 0);
         diagnostics.pressure_drop = total;
         diagnostics.medium_pressure_drop = medium;

@@ -10,6 +10,8 @@
 //! between particles and fluid exactly equal and opposite.
 //! Near a wall, a node beyond the wall is folded onto its mirror inside (the
 //! hat is reflected), so nothing is lost; along periodic axes nodes wrap.
+//! The momentum exchange also folds an outflow face's own nodes inward
+//! ([`Grid::momentum_stencil`]).
 
 use crate::particles::Vec3;
 
@@ -131,6 +133,24 @@ impl Grid {
     /// The trilinear stencil of a point `x` (m) inside the domain.
     #[inline]
     pub fn stencil(&self, lattice: Lattice, x: &Vec3) -> Stencil {
+        self.folded_stencil(lattice, x, false)
+    }
+
+    /// The particles' momentum kernel (drag spread, fluid velocity read):
+    /// the trilinear stencil with an outflow face's own nodes folded onto
+    /// the nodes a cell inside. An outflow (or filter medium) face takes its
+    /// velocity from the flux through it, not from a momentum balance, so
+    /// drag spread onto it would build no pressure: the cake's spheres in
+    /// the half cell at the medium would lose half their resistance.
+    #[inline]
+    pub fn momentum_stencil(&self, lattice: Lattice, x: &Vec3) -> Stencil {
+        self.folded_stencil(lattice, x, true)
+    }
+
+    /// The trilinear stencil, with outflow faces' nodes folded inward
+    /// if `fold_outflow`.
+    #[inline]
+    fn folded_stencil(&self, lattice: Lattice, x: &Vec3, fold_outflow: bool) -> Stencil {
         let d = self.dims(lattice);
         let mut axis_nodes = [[(0usize, 0.0f64); 2]; 3];
         for a in 0..3 {
@@ -139,9 +159,15 @@ impl Grid {
             let t = s - base;
             let (lo, hi) = (base as i64, base as i64 + 1);
             let n = d[a] as i64;
+            let folds =
+                |side: usize| fold_outflow && lattice == Lattice::Faces(a) && self.faces[a][side] == FluidFace::Outflow;
             let place = |i: i64| -> usize {
                 if self.periodic(a) {
                     i.rem_euclid(n) as usize
+                } else if i <= 0 && folds(0) {
+                    1
+                } else if i >= n - 1 && folds(1) {
+                    (n - 2) as usize
                 } else if i < 0 {
                     // Mirror of node -1 about the face at -0.5 (centred) or clamp (faces).
                     (-1 - i).clamp(0, n - 1) as usize
@@ -206,6 +232,30 @@ mod tests {
                 let z: f64 = s.iter().map(|&(n, w)| w * g.node_position(lattice, n as usize).z).sum();
                 assert!((z - x.z).abs() < 1e-14);
             }
+        }
+    }
+
+    /// The momentum kernel hands an outflow face's weight to the face a
+    /// cell inside and changes nothing elsewhere.
+    #[test]
+    fn momentum_stencil_folds_only_the_outflow_face() {
+        let g = grid();
+        let z = Lattice::Faces(2);
+        let near_outlet = Vec3::new(0.4, 0.5, 0.97);
+        let top = g.dims(z)[2] - 1;
+        let plain = g.stencil(z, &near_outlet);
+        let folded = g.momentum_stencil(z, &near_outlet);
+        let on_layer = |s: &Stencil, k: usize| -> f64 {
+            s.iter().filter(|&&(n, _)| (n as usize) / (g.dims(z)[0] * g.dims(z)[1]) == k).map(|&(_, w)| w).sum()
+        };
+        assert!((on_layer(&plain, top) - 0.85).abs() < 1e-12);
+        assert_eq!(on_layer(&folded, top), 0.0);
+        assert!((on_layer(&folded, top - 1) - 1.0).abs() < 1e-12);
+        // The wall at z = 0 and the other lattices are left as they are.
+        for (lattice, x) in
+            [(z, Vec3::new(0.4, 0.5, 0.03)), (Lattice::Cells, near_outlet), (Lattice::Faces(0), near_outlet)]
+        {
+            assert_eq!(g.stencil(lattice, &x), g.momentum_stencil(lattice, &x));
         }
     }
 }

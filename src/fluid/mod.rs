@@ -184,7 +184,10 @@ struct Stencils {
 }
 
 fn stencils(grid: &Grid, x: &Vec3) -> Stencils {
-    Stencils { cells: grid.stencil(Lattice::Cells, x), faces: [0, 1, 2].map(|a| grid.stencil(Lattice::Faces(a), x)) }
+    Stencils {
+        cells: grid.stencil(Lattice::Cells, x),
+        faces: [0, 1, 2].map(|a| grid.momentum_stencil(Lattice::Faces(a), x)),
+    }
 }
 
 #[inline]
@@ -964,8 +967,11 @@ impl Fluid {
         for k in 0..p.len() {
             let s = stencils(&self.grid, &p.position[k]);
             let u = Vec3::from_fn(|a, _| sample(&s.faces[a], &self.velocity[a]));
+            // With the face porosity's weights (not folded): the fluid's
+            // eps grad p and the spheres' V grad p then sum to grad p.
             let gradient = Vec3::from_fn(|a, _| {
-                s.faces[a].iter().map(|&(n, w)| w * self.pressure_gradient(a, n as usize)).sum::<f64>()
+                let share = self.grid.stencil(Lattice::Faces(a), &p.position[k]);
+                share.iter().map(|&(n, w)| w * self.pressure_gradient(a, n as usize)).sum::<f64>()
             });
             let v = volume(p.radius[k]);
             p.fluid_velocity[k] = u;
