@@ -299,3 +299,64 @@ fn constant_pressure_filtration_finds_the_constant_rate_flow() {
     assert!((held / pressure - 1.0).abs() < 0.01, "pressure {held:e} Pa against {pressure:e}");
     assert!((filtrate / q - 1.0).abs() < 1e-6, "filtrate {filtrate:e} m/s against the inflow {q:e}");
 }
+
+/// Ruth's law with Carman–Kozeny's specific resistance, in the shipped
+/// `cases/cake_growth.toml` (constant-rate filtration, a 10 % feed of 50 um
+/// spheres, dense-bed drag): from 0.6 s, when the cake is 2.5 cells thick,
+/// to 0.8 s (3.4 cells), every 0.025 s,
+/// - the cake's pressure drop is within 20 % of Carman–Kozeny's
+///   alpha(eps) mu q w at the measured porosity eps, mass per area w and
+///   filtrate velocity q (alpha = 180 (1 - eps) / (rho_s d^2 eps^3));
+/// - it grows linearly with w (Ruth): the least-squares line leaves no
+///   point off by more than 5 % of the largest drop;
+/// - its slope dp/dw is that of Carman–Kozeny's series within 20 % (the
+///   cake compacts slowly, so both slopes exceed alpha at the mean eps).
+/// A thinner cake is not held to it: the trilinear kernel blends the cake's
+/// top cell with the suspension above (0.2 of Carman–Kozeny at one cell,
+/// 0.8 at two).
+#[test]
+fn growing_cake_follows_ruth_with_carman_kozeny_resistance() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/cases/cake_growth.toml");
+    let text = std::fs::read_to_string(path).expect("the shipped case");
+    let mut sim = simulation(&text);
+    let (rho_s, d, mu) = (2500.0, 5.0e-5, 1.0e-3);
+    let area = 4.0e-4 * 4.0e-4;
+    let mut points = Vec::new();
+    for step in 0..=8 {
+        sim.advance_to(0.6 + 0.025 * step as f64).unwrap_or_else(|e| panic!("{e}"));
+        let layer = sim.measure_layer().expect("a filter case").diagnostics;
+        let (w, eps, q) = (layer.cake_mass / area, layer.cake_porosity, layer.filtrate_velocity);
+        let alpha = 180.0 * (1.0 - eps) / (rho_s * d * d * eps.powi(3));
+        let carman_kozeny = alpha * mu * q * w;
+        println!(
+            "t {:.3} s: cake {:.2} cells, w {w:.4} kg/m^2, eps {eps:.4}, q {q:.4e} m/s, dp {:.1} Pa, \
+             Carman-Kozeny {carman_kozeny:.1} Pa, ratio {:.3}",
+            layer.time,
+            layer.cake_height / 2.0e-4,
+            layer.cake_pressure_drop,
+            layer.cake_pressure_drop / carman_kozeny
+        );
+        points.push((w, layer.cake_pressure_drop, carman_kozeny));
+    }
+    let fit = |y: &dyn Fn(&(f64, f64, f64)) -> f64| {
+        let n = points.len() as f64;
+        let (mw, my) = (points.iter().map(|p| p.0).sum::<f64>() / n, points.iter().map(y).sum::<f64>() / n);
+        let slope = points.iter().map(|p| (p.0 - mw) * (y(p) - my)).sum::<f64>()
+            / points.iter().map(|p| (p.0 - mw).powi(2)).sum::<f64>();
+        (slope, my - slope * mw)
+    };
+    let (slope, intercept) = fit(&|p| p.1);
+    let (ck_slope, _) = fit(&|p| p.2);
+    let largest = points.iter().fold(0.0f64, |m, p| m.max(p.1));
+    let worst = points.iter().fold(0.0f64, |m, p| m.max((p.1 - slope * p.0 - intercept).abs())) / largest;
+    println!(
+        "Ruth: dp/dw {slope:.4e} Pa m^2/kg against Carman-Kozeny's {ck_slope:.4e} ({:.3}), worst point off the line \
+         by {worst:.3e} of the largest drop",
+        slope / ck_slope
+    );
+    for &(w, dp, ck) in &points {
+        assert!((dp / ck - 1.0).abs() < 0.2, "at w = {w:.4} kg/m^2 the cake takes {dp:.1} Pa, Carman-Kozeny {ck:.1}");
+    }
+    assert!(worst < 0.05, "the pressure drop is off Ruth's line by {worst:.3e} of its largest");
+    assert!((slope / ck_slope - 1.0).abs() < 0.2, "dp/dw {slope:.4e} against Carman-Kozeny's {ck_slope:.4e}");
+}
