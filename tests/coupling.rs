@@ -311,6 +311,7 @@ fn constant_pressure_filtration_finds_the_constant_rate_flow() {
 ///   point off by more than 5 % of the largest drop;
 /// - its slope dp/dw is that of Carman–Kozeny's series within 20 % (the
 ///   cake compacts slowly, so both slopes exceed alpha at the mean eps).
+///
 /// A thinner cake is not held to it: the trilinear kernel blends the cake's
 /// top cell with the suspension above (0.2 of Carman–Kozeny at one cell,
 /// 0.8 at two).
