@@ -335,8 +335,18 @@ impl Simulation {
         Ok(sim)
     }
 
-    /// One time step of at most `limit` s; returns the step taken.
+    /// One time step of at most `limit` s; returns the step taken. The
+    /// velocities are synchronised with the positions when it returns.
     pub fn step(&mut self, limit: f64) -> Result<f64, Blowup> {
+        let taken = self.step_owing_kick(limit);
+        self.integrator.settle_kick(&mut self.particles, self.parallel);
+        taken
+    }
+
+    /// One time step that leaves its closing half kick owed to the next
+    /// step's opening one (see [`Integrator::defer_kick`]): the velocities
+    /// lag the positions by that kick until it is settled.
+    fn step_owing_kick(&mut self, limit: f64) -> Result<f64, Blowup> {
         let wanted = self.step_control.next_step(&self.last_stats, self.last_max_speed);
         let dt = wanted.min(limit);
         let timed = self.steps.is_multiple_of(SAMPLE_EVERY);
@@ -363,14 +373,13 @@ impl Simulation {
         stats.min_closing_time = stats.min_closing_time.min(unlisted);
         let t_contacts = clock.lap();
 
-        self.integrator.kick(&mut self.particles, dt, self.parallel);
-        let t_kick = clock.lap();
+        self.integrator.defer_kick(dt);
 
         self.steps += 1;
         self.dissipated += drift.dissipated;
         self.smallest_step = self.smallest_step.min(dt);
         if timed {
-            self.counters.integration += t_integrate + t_kick;
+            self.counters.integration += t_integrate;
             self.counters.neighbor_search += t_neighbors;
             self.counters.contact_forces += t_contacts;
             self.counters.sampled_steps += 1;
@@ -444,6 +453,14 @@ impl Simulation {
     }
 
     fn advance_particles_to(&mut self, target: f64) -> Result<(), Blowup> {
+        let stepped = self.step_particles_to(target);
+        self.integrator.settle_kick(&mut self.particles, self.parallel);
+        stepped
+    }
+
+    /// The steps of [`Self::advance_particles_to`], each but the last owing
+    /// its closing kick to the next.
+    fn step_particles_to(&mut self, target: f64) -> Result<(), Blowup> {
         let fixed = matches!(self.step_control.policy, StepPolicy::Fixed(_)) && self.fluid.is_none();
         while self.time < target * (1.0 - 1e-12) {
             if self.rest.since.is_some() {
@@ -451,9 +468,9 @@ impl Simulation {
                 break;
             }
             if fixed {
-                self.step(f64::INFINITY)?;
+                self.step_owing_kick(f64::INFINITY)?;
             } else {
-                self.step(target - self.time)?;
+                self.step_owing_kick(target - self.time)?;
                 if (target - self.time).abs() <= 1e-12 * target {
                     self.time = target;
                 }

@@ -142,7 +142,7 @@ pub(super) unsafe fn drift<const SPEED: bool>(
     let reference = if step.reference.is_empty() { &[][..] } else { &step.reference[span] };
     let blocks = n / LANES * LANES;
     let zero = _mm256_setzero_pd();
-    let half = _mm256_set1_pd(0.5 * step.dt);
+    let (owed, half) = (_mm256_set1_pd(step.owed), _mm256_set1_pd(0.5 * step.dt));
     let one_half = _mm256_set1_pd(0.5);
     let (mut dissipated, mut max_speed2, mut max_dx2, mut max_moved2, mut probe) = (zero, zero, zero, zero, zero);
     let listed = !reference.is_empty();
@@ -159,8 +159,9 @@ pub(super) unsafe fn drift<const SPEED: bool>(
                 z: _mm256_setr_pd(g[0].z, g[1].z, g[2].z, g[3].z),
             }
         };
-        let kick = _mm256_mul_pd(load4(inv_mass, k), half);
-        let v0 = add(load(v, k), scale(load(force, k), kick));
+        let (w, f) = (load4(inv_mass, k), load(force, k));
+        let synchronised = add(load(v, k), scale(f, _mm256_mul_pd(w, owed)));
+        let v0 = add(synchronised, scale(f, _mm256_mul_pd(w, half)));
         let (decay, reach, settle) = (load4(decay, k), load4(reach, k), load4(settle, k));
         let dx = add(scale(v0, reach), scale(g, settle));
         let v1 = add(scale(v0, decay), scale(g, reach));

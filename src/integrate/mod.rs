@@ -117,6 +117,11 @@ pub struct Integrator {
     for_step: f64,
     /// Run the drift's AVX2 kernel (where the CPU has AVX2; same results).
     wide: bool,
+    /// Time (s) of the last force and torque not yet given to the
+    /// velocities: the closing half kick, deferred into the next step's
+    /// opening one (both use the same force), which saves a pass over the
+    /// particles each step.
+    owed_kick: f64,
 }
 
 impl Default for Integrator {
@@ -129,6 +134,7 @@ impl Default for Integrator {
             spin_decay: Vec::new(),
             for_step: 0.0,
             wide: has_avx2(),
+            owed_kick: 0.0,
         }
     }
 }
@@ -184,8 +190,9 @@ impl Integrator {
         }
     }
 
-    /// First half of the step: half kick with the contact force, then the
-    /// exact drift under body forces for `dt` (s). `reference` holds the
+    /// First half of the step: half kick with the contact force (plus the
+    /// closing half kick owed from the step before), then the exact drift
+    /// under body forces for `dt` (s). `reference` holds the
     /// centres at the last neighbour-list build; `track_speed` stores each
     /// particle's speed for the adaptive step (a fixed step does not use it).
     pub fn kick_drift(
@@ -198,6 +205,7 @@ impl Integrator {
         parallel: bool,
     ) -> DriftReport {
         self.prepare(p, body, dt);
+        let owed = std::mem::take(&mut self.owed_kick);
         let coupled = p.coupled();
         let listed = reference.len() == p.len();
         let Particles {
@@ -205,6 +213,7 @@ impl Integrator {
         } = p;
         let step = Drift {
             dt,
+            owed,
             decay: &self.decay,
             reach: &self.reach,
             settle: &self.settle,
@@ -247,7 +256,7 @@ impl Integrator {
             run(&step, 0, position, position_low, velocity, speed, drag_impulse)
         };
         if p.rotates() {
-            self.turn(p, dt, body.drag, parallel);
+            self.turn(p, dt, owed, body.drag, parallel);
         }
         report.max_speed = report.max_speed.sqrt();
         report.max_displacement = report.max_displacement.sqrt();
@@ -259,15 +268,17 @@ impl Integrator {
         report
     }
 
-    /// Half kick of the angular velocities with the contact torque, then
-    /// (with drag) the exact decay towards the fluid's spin over `dt` (s):
+    /// The owed closing kick (`owed` s) and the opening half kick of the
+    /// angular velocities with the contact torque, then (with drag) the
+    /// exact decay towards the fluid's spin over `dt` (s):
     /// omega_f + (omega - omega_f) e^(-dt / tau_r), the Stokes torque
     /// 8 pi mu r^3 (omega_f - omega) integrated exactly.
-    fn turn(&self, p: &mut Particles, dt: f64, drag: bool, parallel: bool) {
+    fn turn(&self, p: &mut Particles, dt: f64, owed: f64, drag: bool, parallel: bool) {
         let half = 0.5 * dt;
         let Particles { angular_velocity, torque, inv_inertia, fluid_spin, .. } = p;
         let decay = &self.spin_decay;
         let update = |k: usize, w: &mut Vec3| {
+            *w += torque[k] * (inv_inertia[k] * owed);
             *w += torque[k] * (inv_inertia[k] * half);
             if drag && inv_inertia[k] > 0.0 {
                 let spin = fluid_spin.get(k).copied().unwrap_or_else(Vec3::zeros);
@@ -281,10 +292,20 @@ impl Integrator {
         }
     }
 
-    /// Second half of the step: half kick with the new contact force (and
-    /// torque).
-    pub fn kick(&self, p: &mut Particles, dt: f64, parallel: bool) {
-        let half = 0.5 * dt;
+    /// Second half of the step, deferred: the half kick with the new
+    /// contact force (and torque) over `dt / 2` is owed until the next
+    /// step's opening kick or [`Integrator::settle_kick`].
+    pub fn defer_kick(&mut self, dt: f64) {
+        self.owed_kick = 0.5 * dt;
+    }
+
+    /// Gives the velocities the kick they are owed, if any: they are then
+    /// synchronised with the positions.
+    pub fn settle_kick(&mut self, p: &mut Particles, parallel: bool) {
+        let half = std::mem::take(&mut self.owed_kick);
+        if half == 0.0 {
+            return;
+        }
         if p.rotates() {
             let Particles { angular_velocity, torque, inv_inertia, .. } = &mut *p;
             let spin = angular_velocity.iter_mut().zip(torque.iter().zip(inv_inertia.iter()));
@@ -331,6 +352,10 @@ impl Default for DriftSums {
 /// Shared inputs of one drift.
 struct Drift<'a> {
     dt: f64,
+    /// Time (s) of the closing kick owed from the step before: given as
+    /// its own add before the opening one, so the numbers are those of two
+    /// passes to the bit.
+    owed: f64,
     /// Per particle, the flight coefficients (see [`FlightCoefficients`]).
     decay: &'a [f64],
     reach: &'a [f64],
@@ -402,7 +427,8 @@ impl Drift<'_> {
         let DriftSums { mut dissipated, mut max_speed2, mut max_dx2, mut max_moved2, mut finite } = sums;
         for k in start..n {
             let mut g = self.gravity[material[k] as usize];
-            let v0 = v[k] + force[k] * (inv_mass[k] * half);
+            let synchronised = v[k] + force[k] * (inv_mass[k] * self.owed);
+            let v0 = synchronised + force[k] * (inv_mass[k] * half);
             let (dx, v1) = if FLUID {
                 let c = FlightCoefficients { decay: decay[k], reach: reach[k], settle: settle[k] };
                 let u = fluid_velocity[k];
