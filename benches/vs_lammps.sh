@@ -1,12 +1,16 @@
 #!/usr/bin/env bash
-# sedem beside LAMMPS on the throughput scene, on the same machine at the
-# same time: LAMMPS 1 rank, sedem 1 thread, LAMMPS 2 ranks, sedem 2 threads.
-#   bash benches/vs_lammps.sh [10k|100k]
+# sedem beside LAMMPS on the throughput scene, on the same machine, in turn:
+# LAMMPS 1 rank, sedem 1 thread, LAMMPS 2 ranks, sedem 2 threads, repeated
+# for several rounds so that the machine's drift hits both alike; prints each
+# run's Mpart-steps/s and, per segment, the median over the rounds of each
+# round's sedem / LAMMPS ratio.
+#   bash benches/vs_lammps.sh [10k|100k] [rounds]
 # Needs Debian's lammps (apt-get install -y lammps python3-numpy) and the
 # peer scripts in ../shared/peers/lammps.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 size=${1:-10k}
+rounds=${2:-3}
 peer=$(mktemp -d)
 cp -r ../shared/peers/lammps/. "$peer"
 chmod -R u+w "$peer"
@@ -16,8 +20,40 @@ case $size in
   *)    dims="-var nx 20 -var ny 20 -var nz 25"; seg=4 ;;
 esac
 cargo build --release --bench throughput >/dev/null 2>&1 || cargo bench --no-run --bench throughput
-(cd "$peer" && lmp -in settle_big.in $dims -var nsteps 20000 -var nseg $seg -log out/log.1p -screen none)
-cargo bench --bench throughput -- "$size" "$seg" | tee "$peer/out/sedem.txt"
-(cd "$peer" && mpirun --allow-run-as-root -np 2 lmp -in settle_big.in $dims -var nsteps 20000 -var nseg $seg -log out/log.2p -screen none)
+for round in $(seq "$rounds"); do
+  for np in 1 2; do
+    if [ "$np" = 1 ]; then
+      (cd "$peer" && lmp -in settle_big.in $dims -var nsteps 20000 -var nseg $seg -log "out/log.$round.${np}p" -screen none)
+    else
+      (cd "$peer" && mpirun --allow-run-as-root -np 2 lmp -in settle_big.in $dims -var nsteps 20000 -var nseg $seg \
+        -log "out/log.$round.${np}p" -screen none)
+    fi
+    cargo bench --bench throughput -- "$size" "$seg" "$np" 2>/dev/null | grep -E '^ +[0-9]' > "$peer/out/sedem.$round.$np"
+  done
+done
 echo "LAMMPS:"
-/usr/bin/python3 "$peer/bench_parse.py" "$peer/out/log.1p" "$peer/out/log.2p"
+/usr/bin/python3 "$peer/bench_parse.py" "$peer"/out/log.*p | tee "$peer/out/lammps.txt"
+echo "sedem (N threads seg steps wall Mpart-steps/s contacts):"
+cat "$peer"/out/sedem.*
+/usr/bin/python3 - "$peer/out" "$rounds" <<'EOF'
+import re, statistics, sys
+out, rounds = sys.argv[1], int(sys.argv[2])
+lammps = {}
+for line in open(f"{out}/lammps.txt").read().splitlines()[1:]:
+    f = line.split()
+    m = re.search(r"log\.(\d+)\.(\d)p", f[0])
+    lammps[(int(m[1]), int(m[2]), int(f[1]))] = float(f[7])
+print("\nsegment  threads  LAMMPS (median)  sedem (median)  ratio per round              median ratio")
+for np in (1, 2):
+    segs = sorted({s for (_, n, s) in lammps if n == np})
+    for s in segs:
+        ours, theirs, ratios = [], [], []
+        for r in range(1, rounds + 1):
+            row = [l.split() for l in open(f"{out}/sedem.{r}.{np}") if int(l.split()[2]) == s][0]
+            ours.append(float(row[5]))
+            theirs.append(lammps[(r, np, s)])
+            ratios.append(ours[-1] / theirs[-1])
+        listed = " ".join(f"{x:.2f}" for x in ratios)
+        print(f"{s:7d}  {np:7d}  {statistics.median(theirs):15.1f}  {statistics.median(ours):14.1f}  "
+              f"{listed:27s}  {statistics.median(ratios):.2f}")
+EOF
