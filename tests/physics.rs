@@ -207,3 +207,60 @@ output_interval = 0.01
     assert!(error < 1e-6, "floor reaction off weight by {error:.3e}");
     assert!(snap.max_overlap < 0.01, "max overlap {:.3e} of d", snap.max_overlap);
 }
+
+/// The closing half kick is deferred into the next step's drift while a run
+/// of steps goes on and given whenever control leaves the steps. A rotating,
+/// frictional, damped lattice falling onto the floor in water ends in the
+/// same state, to the bit, whether it is advanced in one call (kicks
+/// deferred) or one `step` at a time (each kick given at once).
+#[test]
+fn deferred_kicks_give_the_same_state_to_the_bit() {
+    let text = r#"
+[domain]
+min = [0.0, 0.0, 0.0]
+max = [8.0e-4, 8.0e-4, 1.0e-3]
+[domain.boundaries]
+x_min = "periodic"
+x_max = "periodic"
+y_min = "periodic"
+y_max = "periodic"
+[fluid]
+viscosity = 1.0e-3
+[[material]]
+name = "glass"
+density = 2500.0
+modulus = 1.0e7
+restitution = 0.5
+friction = 0.5
+rolling_friction = 0.1
+[contact]
+tangential = "mindlin"
+rolling = "epsd"
+[[particles]]
+layout = "lattice"
+material = "glass"
+diameter = 1.0e-4
+origin = [1.0e-4, 1.0e-4, 6.0e-5]
+spacing = 2.0e-4
+counts = [4, 4, 4]
+jitter = 0.2
+seed = 3
+[run]
+end_time = 0.01
+output_interval = 0.01
+time_step = 1.0e-6
+"#;
+    let mut deferred = simulation(text);
+    deferred.advance_to(0.01).expect("stable");
+    let mut stepped = simulation(text);
+    while stepped.steps < deferred.steps {
+        stepped.step(f64::INFINITY).expect("stable");
+    }
+    let contacts = diagnostics::measure(&deferred).max_overlap;
+    println!("{} steps, largest overlap {contacts:.3e} d", deferred.steps);
+    assert!(contacts > 0.0, "the lattice should have landed");
+    let (a, b) = (&deferred.particles, &stepped.particles);
+    assert_eq!(a.position, b.position);
+    assert_eq!(a.velocity, b.velocity);
+    assert_eq!(a.angular_velocity, b.angular_velocity);
+}
