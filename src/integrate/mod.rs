@@ -7,6 +7,8 @@
 //! height); with drag, free fall carries no time-step error at all, and
 //! the fixed point of the map is exact force balance F_contact = -m g_eff
 //! for any step, so resting overlaps do not depend on the step.
+//! Within a run of steps the second half kick is owed and given in the next
+//! step's drift pass, as its own add, so the numbers are unchanged.
 
 #[cfg(target_arch = "x86_64")]
 mod avx2;
