@@ -12,6 +12,25 @@ fn simulation(text: &str) -> Simulation {
     Simulation::new(&case, RunOptions::default()).expect("valid start")
 }
 
+/// A box from the origin to `[side, side, 1 mm]` (m), periodic in x and y,
+/// in water (decoupled): the case text before its materials.
+fn water_box_periodic_in_xy(side: f64) -> String {
+    format!(
+        r#"
+[domain]
+min = [0.0, 0.0, 0.0]
+max = [{side:e}, {side:e}, 1.0e-3]
+[domain.boundaries]
+x_min = "periodic"
+x_max = "periodic"
+y_min = "periodic"
+y_max = "periodic"
+[fluid]
+viscosity = 1.0e-3
+"#
+    )
+}
+
 /// The paper's column at t = 1 s: all ten equilibrium overlaps within 1e-7
 /// (the issue's bar; sedem reaches ~1e-9, the round-off floor with
 /// compensated positions), particle 0's landing within 1e-6 of the exact
@@ -165,17 +184,8 @@ fn damped_impact_meets_the_requested_restitution_at_any_speed() {
 /// avalanches, come to rest (`rest_tolerance`) within the test's 3 s.
 #[test]
 fn settled_polydisperse_bed_carries_its_weight() {
-    let text = r#"
-[domain]
-min = [0.0, 0.0, 0.0]
-max = [2.5e-3, 2.5e-3, 1.0e-3]
-[domain.boundaries]
-x_min = "periodic"
-x_max = "periodic"
-y_min = "periodic"
-y_max = "periodic"
-[fluid]
-viscosity = 1.0e-3
+    let text = water_box_periodic_in_xy(2.5e-3)
+        + r#"
 [[material]]
 name = "glass"
 density = 2500.0
@@ -193,7 +203,7 @@ seed = 3
 end_time = 3.0
 output_interval = 0.01
 "#;
-    let mut sim = simulation(text);
+    let mut sim = simulation(&text);
     sim.advance_to(3.0).unwrap();
     let rest = sim.at_rest_since().expect("the bed comes to rest");
     let snap = diagnostics::measure(&sim);
@@ -215,17 +225,8 @@ output_interval = 0.01
 /// deferred) or one `step` at a time (each kick given at once).
 #[test]
 fn deferred_kicks_give_the_same_state_to_the_bit() {
-    let text = r#"
-[domain]
-min = [0.0, 0.0, 0.0]
-max = [8.0e-4, 8.0e-4, 1.0e-3]
-[domain.boundaries]
-x_min = "periodic"
-x_max = "periodic"
-y_min = "periodic"
-y_max = "periodic"
-[fluid]
-viscosity = 1.0e-3
+    let text = water_box_periodic_in_xy(8.0e-4)
+        + r#"
 [[material]]
 name = "glass"
 density = 2500.0
@@ -250,9 +251,9 @@ end_time = 0.01
 output_interval = 0.01
 time_step = 1.0e-6
 "#;
-    let mut deferred = simulation(text);
+    let mut deferred = simulation(&text);
     deferred.advance_to(0.01).expect("stable");
-    let mut stepped = simulation(text);
+    let mut stepped = simulation(&text);
     while stepped.steps < deferred.steps {
         stepped.step(f64::INFINITY).expect("stable");
     }
