@@ -1,6 +1,7 @@
 //! Throughput of the LAMMPS peer scene (`cases/settle_big.toml`, after
 //! `shared/peers/lammps/settle_big.in`): particle-steps per second per
-//! 20,000-step segment, on 1 and 2 threads.
+//! 20,000-step segment, on 1 and 2 threads, and where each segment's wall
+//! time went (the simulation's sampled stage counters).
 //!
 //!     cargo bench --bench throughput -- [10k|100k] [segments] [threads]
 //!
@@ -9,8 +10,8 @@
 //! `benches/vs_lammps.sh` runs it beside LAMMPS on the same machine.
 
 use sedem::case::Case;
-use sedem::simulation::{RunOptions, Simulation};
-use std::time::Instant;
+use sedem::simulation::{Counters, RunOptions, Simulation};
+use std::time::{Duration, Instant};
 
 const CASE: &str = include_str!("../cases/settle_big.toml");
 /// Lattice spacing of the scene, m.
@@ -37,8 +38,17 @@ fn main() {
     };
     let case = Case::parse(&scene(nx, ny, nz), "settle_big").expect("the shipped scene is valid");
     println!(
-        "{:>7} {:>7} {:>4} {:>7} {:>9} {:>13} {:>9}",
-        "N", "threads", "seg", "steps", "wall [s]", "Mpart-step/s", "contacts"
+        "{:>7} {:>7} {:>4} {:>7} {:>9} {:>13} {:>9} {:>13} {:>14} {:>12}",
+        "N",
+        "threads",
+        "seg",
+        "steps",
+        "wall [s]",
+        "Mpart-step/s",
+        "contacts",
+        "integrate [s]",
+        "neighbours [s]",
+        "contacts [s]"
     );
     for threads in thread_counts {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("thread pool");
@@ -47,15 +57,22 @@ fn main() {
             let mut sim = Simulation::new(&case, options).expect("valid start");
             let n = sim.particles.len();
             for seg in 1..=segments {
-                let steps0 = sim.steps;
+                let (steps0, counters0) = (sim.steps, sim.counters.clone());
                 let start = Instant::now();
                 sim.advance_to(seg as f64 * 0.01).expect("stable");
                 let wall = start.elapsed().as_secs_f64();
                 let steps = sim.steps - steps0;
+                let (now, before) = (&sim.counters, &counters0);
+                let spent = |stage: fn(&Counters) -> Duration| {
+                    (now.scaled(stage(now), sim.steps) - before.scaled(stage(before), steps0)).as_secs_f64()
+                };
                 println!(
-                    "{n:>7} {threads:>7} {seg:>4} {steps:>7} {wall:>9.2} {:>13.2} {:>9}",
+                    "{n:>7} {threads:>7} {seg:>4} {steps:>7} {wall:>9.2} {:>13.2} {:>9} {:>13.2} {:>14.2} {:>12.2}",
                     n as f64 * steps as f64 / wall / 1e6,
-                    sim.last_stats.touching
+                    sim.last_stats.touching,
+                    spent(|c| c.integration),
+                    spent(|c| c.neighbor_search),
+                    spent(|c| c.contact_forces),
                 );
             }
         });

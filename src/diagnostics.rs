@@ -85,7 +85,7 @@ pub fn measure(sim: &Simulation) -> Snapshot {
             }
             let high = sim.domain.separation(&p.position[i], &p.position[j], &lengths);
             let low = p.position_low[i] - p.position_low[j];
-            let (overlap, _) = overlap::pair_overlap(&high, &low, p.radius[i] + p.radius[j], high.norm_squared());
+            let (overlap, _) = overlap::pair_overlap(&high, &low, p.radius[i] + p.radius[j]);
             if overlap > 0.0 {
                 let r_star = p.radius[i] * p.radius[j] / (p.radius[i] + p.radius[j]);
                 let k = normal::stiffness(table.modulus(p.material[i], p.material[j]), r_star);

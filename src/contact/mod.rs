@@ -277,9 +277,9 @@ pub struct ContactModel {
     next_torque: Vec<Vec3>,
     /// Scratch of the full loop: each particle's [`Motion`].
     motion: Vec<Motion>,
-    /// Per task of the force loop, the reactions it owes to other tasks'
-    /// slots (kept to reuse their allocations).
-    spills: Vec<Vec<Reaction>>,
+    /// Per task of the force loop, its scratch lists (kept to reuse their
+    /// allocations).
+    scratch: Vec<Scratch>,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -322,7 +322,7 @@ impl ContactModel {
             next_force: Vec::new(),
             next_torque: Vec::new(),
             motion: Vec::new(),
-            spills: Vec::new(),
+            scratch: Vec::new(),
         }
     }
 
@@ -430,7 +430,7 @@ impl ContactModel {
             pairs: &mut self.history.states,
             motion: &mut self.motion,
         };
-        let stats = kernel(&self.table, particles, out, &mut self.spills, neighbors, domain, step);
+        let stats = kernel(&self.table, particles, out, &mut self.scratch, neighbors, domain, step);
         std::mem::swap(&mut particles.force, &mut next);
         self.next_force = next;
         if full {
@@ -743,18 +743,31 @@ struct Reaction {
     began: f64,
 }
 
+/// One task's lists, refilled at every force evaluation.
+#[derive(Debug, Clone, Default)]
+struct Scratch {
+    /// The reactions the task owes to slots outside its span.
+    spill: Vec<Reaction>,
+    /// Indices (within the span's pairs) of the pairs the screen found
+    /// close enough to compute.
+    hits: Vec<u32>,
+    /// Adaptive step: indices of the pairs apart whose gap may close
+    /// within the horizon.
+    gaps: Vec<u32>,
+}
+
 /// The consecutive slots `start..start + force.len()` whose pairs with later
 /// slots one task computes. Each pair is computed once, from its earlier
 /// slot, and its reaction goes straight to the later slot when that is in the
-/// span, else to `spill`, which is applied once all tasks are done: so tasks
-/// never write the same slot. The full loop also owns the span's torques,
+/// span, else to its scratch's `spill`, which is applied once all tasks are
+/// done: so tasks never write the same slot. The full loop also owns the span's torques,
 /// the states of its pairs (from pair `pair_start` on) and of its wall
 /// contacts.
 struct Span<'a> {
     start: usize,
     force: &'a mut [Vec3],
     first_contact: &'a mut [f64],
-    spill: &'a mut Vec<Reaction>,
+    scratch: &'a mut Scratch,
     torque: &'a mut [Vec3],
     pair_start: usize,
     pairs: &'a mut [ContactState],
@@ -807,45 +820,50 @@ impl Loop<'_> {
         self.inv_inertia[k] * (2.0 / 7.0)
     }
 
-    /// Forces of the span's slots and their reactions. The screen of the
-    /// span's pairs is the hot loop: one pass over the flattened half list,
-    /// with no loop per particle, whose branch is taken only where a pair
-    /// touches (or its gap is timed); touching pairs, gaps and walls are rare
-    /// next to it and kept out of line so that it stays in registers. A
-    /// slot's own pair forces are summed apart and added once, after the
-    /// reactions of the earlier slots, then its walls' force.
+    /// Forces of the span's slots and their reactions: the [`Self::screen`]
+    /// of its pairs, then the pairs it listed, in pair order, then the
+    /// gaps it listed, then the walls. A slot's own pair forces are summed
+    /// apart and added once, after the reactions of the earlier slots, then
+    /// its walls' force.
     fn run<D: NormalDamping, const TRACK_GAPS: bool, const FULL: bool>(&self, span: Span<'_>) -> ContactStats {
         span.force.fill(Vec3::zeros());
         span.torque.fill(Vec3::zeros());
-        span.spill.clear();
+        span.scratch.spill.clear();
         let mut stats = ContactStats::none();
         let mut span = span;
         let slots = span.start..span.start + span.force.len();
         let first_pair = self.neighbors.pair_start(slots.start);
         let (firsts, seconds) = self.neighbors.pairs(first_pair..self.neighbors.pair_start(slots.end));
+        let (hits, gaps) = self.screen::<TRACK_GAPS, FULL>(firsts, seconds, span.scratch);
+        // The pairs write into the span, which holds the list.
+        let listed = std::mem::take(&mut span.scratch.hits);
         // The slot whose pair forces are being summed, and their sum.
         let (mut owner, mut sum) = (usize::MAX, Vec3::zeros());
-        for (p, (&i, &j)) in firsts.iter().zip(seconds).enumerate() {
-            let (i, j) = (i as usize, j as usize);
+        for &p in &listed[..hits] {
+            let p = p as usize;
+            let (i, j) = (firsts[p] as usize, seconds[p] as usize);
             let n = self.image.separation(&self.position[i], &self.position[j]);
             let rsum = self.radius[i] + self.radius[j];
-            let dist2 = n.norm_squared();
-            let cut = if FULL { rsum + self.step.reach } else { rsum };
-            if dist2 < cut * cut {
-                let f = if FULL {
-                    self.rough_pair::<D, TRACK_GAPS>(&mut span, i, j, first_pair + p, &n, rsum, dist2, &mut stats)
-                } else {
-                    self.pair::<D, TRACK_GAPS>(&mut span, i, j, &n, rsum, dist2, &mut stats)
-                };
-                if i != owner {
-                    if owner != usize::MAX {
-                        span.force[owner - slots.start] += sum;
-                    }
-                    (owner, sum) = (i, Vec3::zeros());
+            let f = if FULL {
+                self.rough_pair::<D, TRACK_GAPS>(&mut span, i, j, first_pair + p, &n, rsum, &mut stats)
+            } else {
+                self.pair::<D, TRACK_GAPS>(&mut span, i, j, &n, rsum, &mut stats)
+            };
+            if i != owner {
+                if owner != usize::MAX {
+                    span.force[owner - slots.start] += sum;
                 }
-                sum += f;
-            } else if TRACK_GAPS {
-                self.gap::<D>(i, j, rsum, dist2, &mut stats);
+                (owner, sum) = (i, Vec3::zeros());
+            }
+            sum += f;
+        }
+        span.scratch.hits = listed;
+        if TRACK_GAPS {
+            for &p in &span.scratch.gaps[..gaps] {
+                let p = p as usize;
+                let (i, j) = (firsts[p] as usize, seconds[p] as usize);
+                let n = self.image.separation(&self.position[i], &self.position[j]);
+                self.gap::<D>(i, j, self.radius[i] + self.radius[j], n.norm_squared(), &mut stats);
             }
         }
         if owner != usize::MAX {
@@ -857,6 +875,47 @@ impl Loop<'_> {
             span.force[i - slots.start] += f;
         }
         stats
+    }
+
+    /// The screen of the span's pairs, the hot loop: one pass over the
+    /// flattened half list, with no loop per particle and no branch on the
+    /// outcome, which has no pattern a predictor could learn. It lists the
+    /// pairs close enough to compute (touching, or within the JKR reach) in
+    /// `scratch.hits`, and with the adaptive step the others whose gap may
+    /// close within the horizon in `scratch.gaps`; returns the two counts.
+    #[inline(never)]
+    fn screen<const TRACK_GAPS: bool, const FULL: bool>(
+        &self,
+        firsts: &[u32],
+        seconds: &[u32],
+        scratch: &mut Scratch,
+    ) -> (usize, usize) {
+        let horizon = self.step.horizon;
+        let travel = horizon.gravity * horizon.time * horizon.time;
+        let extra = if FULL { self.step.reach } else { 0.0 };
+        if scratch.hits.len() < firsts.len() {
+            scratch.hits.resize(firsts.len(), 0);
+            if TRACK_GAPS {
+                scratch.gaps.resize(firsts.len(), 0);
+            }
+        }
+        let (mut hits, mut gaps) = (0, 0);
+        for (p, (&i, &j)) in firsts.iter().zip(seconds).enumerate() {
+            let (i, j) = (i as usize, j as usize);
+            let n = self.image.separation(&self.position[i], &self.position[j]);
+            let rsum = self.radius[i] + self.radius[j];
+            let dist2 = n.norm_squared();
+            let cut = rsum + extra;
+            let close = dist2 < cut * cut;
+            scratch.hits[hits] = p as u32;
+            hits += usize::from(close);
+            if TRACK_GAPS {
+                let reach = rsum + (self.speed[i] + self.speed[j]) * horizon.time + travel;
+                scratch.gaps[gaps] = p as u32;
+                gaps += usize::from(!close && dist2 < reach * reach);
+            }
+        }
+        (hits, gaps)
     }
 
     /// Adds the reaction (`force`, `torque`) on the later slot `j`: at once
@@ -875,7 +934,7 @@ impl Loop<'_> {
         } else {
             let mut began = f64::NAN;
             stamp_first_contact(&mut began, time, h, approach);
-            span.spill.push(Reaction { slot: j as u32, force, torque, began });
+            span.scratch.spill.push(Reaction { slot: j as u32, force, torque, began });
         }
     }
 
@@ -890,10 +949,9 @@ impl Loop<'_> {
         j: usize,
         n: &Vec3,
         rsum: f64,
-        dist2: f64,
         stats: &mut ContactStats,
     ) -> Vec3 {
-        let (h, dist) = overlap::pair_overlap(n, &(self.position_low[i] - self.position_low[j]), rsum, dist2);
+        let (h, dist) = overlap::pair_overlap(n, &(self.position_low[i] - self.position_low[j]), rsum);
         if h <= 0.0 {
             return Vec3::zeros();
         }
@@ -934,16 +992,15 @@ impl Loop<'_> {
         index: usize,
         n: &Vec3,
         rsum: f64,
-        dist2: f64,
         stats: &mut ContactStats,
     ) -> Vec3 {
-        let (h, dist) = overlap::pair_overlap(n, &(self.position_low[i] - self.position_low[j]), rsum, dist2);
+        let (h, dist) = overlap::pair_overlap(n, &(self.position_low[i] - self.position_low[j]), rsum);
         let state = &mut span.pairs[index - span.pair_start];
         let continuing = state.seen + 1 == self.step.evaluation;
         if !(h > 0.0 || continuing) {
             // Neither touching nor a made contact that may hold beyond.
             if TRACK_GAPS {
-                self.gap::<D>(i, j, rsum, dist2, stats);
+                self.gap::<D>(i, j, rsum, n.norm_squared(), stats);
             }
             return Vec3::zeros();
         }
@@ -961,7 +1018,7 @@ impl Loop<'_> {
         };
         let Some(exchange) = rough_contact::<D, TRACK_GAPS>(&touch, &rough, state, &self.step, 2, i, stats) else {
             if TRACK_GAPS && h < 0.0 {
-                self.gap::<D>(i, j, rsum, dist2, stats);
+                self.gap::<D>(i, j, rsum, n.norm_squared(), stats);
             }
             return Vec3::zeros();
         };
@@ -1069,7 +1126,7 @@ fn forces<D: NormalDamping, const TRACK_GAPS: bool, const FULL: bool>(
     table: &PairTable,
     p: &mut Particles,
     out: Out<'_>,
-    spills: &mut Vec<Vec<Reaction>>,
+    scratch: &mut Vec<Scratch>,
     neighbors: &NeighborList,
     domain: &Domain,
     step: Step<'_>,
@@ -1136,15 +1193,15 @@ fn forces<D: NormalDamping, const TRACK_GAPS: bool, const FULL: bool>(
     let stats = if step.parallel {
         let n = out.len();
         let tasks = n.div_ceil(CHUNK).max(1);
-        spills.resize_with(tasks, Vec::new);
+        scratch.resize_with(tasks, Scratch::default);
         let mut spans = Vec::with_capacity(tasks);
-        let (mut rest_f, mut rest_t, mut rest_s) = (&mut *out, &mut first_contact[..], &mut spills[..]);
+        let (mut rest_f, mut rest_t, mut rest_s) = (&mut *out, &mut first_contact[..], &mut scratch[..]);
         let (mut rest_q, mut rest_p, mut rest_w) = (&mut *out_torque, &mut *pairs, &mut wall_contacts[..]);
         for t in 0..tasks {
             let len = CHUNK.min(rest_f.len());
             let (f, rf) = std::mem::take(&mut rest_f).split_at_mut(len);
             let (c, rt) = std::mem::take(&mut rest_t).split_at_mut(len);
-            let (s, rs) = std::mem::take(&mut rest_s).split_first_mut().expect("one spill per task");
+            let (s, rs) = std::mem::take(&mut rest_s).split_first_mut().expect("one scratch per task");
             let start = t * CHUNK;
             let (q, rq, pr, rp, w, rw);
             if FULL {
@@ -1159,7 +1216,7 @@ fn forces<D: NormalDamping, const TRACK_GAPS: bool, const FULL: bool>(
                 start,
                 force: f,
                 first_contact: c,
-                spill: s,
+                scratch: s,
                 torque: q,
                 pair_start: neighbors.pair_start(start),
                 pairs: pr,
@@ -1175,12 +1232,12 @@ fn forces<D: NormalDamping, const TRACK_GAPS: bool, const FULL: bool>(
             .map(|span| run.run::<D, TRACK_GAPS, FULL>(span))
             .reduce(ContactStats::none, ContactStats::merge)
     } else {
-        spills.resize_with(1, Vec::new);
+        scratch.resize_with(1, Scratch::default);
         let span = Span {
             start: 0,
             force: out,
             first_contact,
-            spill: &mut spills[0],
+            scratch: &mut scratch[0],
             torque: out_torque,
             pair_start: 0,
             pairs,
@@ -1188,7 +1245,7 @@ fn forces<D: NormalDamping, const TRACK_GAPS: bool, const FULL: bool>(
         };
         run.run::<D, TRACK_GAPS, FULL>(span)
     };
-    for r in spills.iter().flatten() {
+    for r in scratch.iter().flat_map(|s| &s.spill) {
         out[r.slot as usize] -= r.force;
         if FULL {
             out_torque[r.slot as usize] += r.torque;

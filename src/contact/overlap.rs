@@ -43,12 +43,10 @@ const PLAIN_ENOUGH: f64 = 1e-5;
 /// The overlap `radius_sum - |high + low|` (m), where `high` is the rounded
 /// separation of the centres and `low` the difference of their low-order
 /// parts; and the distance |high + low| rounded to a double (m).
-/// `dist2` is |high|^2, which the caller has at hand.
 #[inline(always)]
-pub fn pair_overlap(high: &Vec3, low: &Vec3, radius_sum: f64, dist2: f64) -> (f64, f64) {
-    let plain = dist2.sqrt();
-    if radius_sum - plain > PLAIN_ENOUGH * radius_sum {
-        let dist = (high + low).norm();
+pub fn pair_overlap(high: &Vec3, low: &Vec3, radius_sum: f64) -> (f64, f64) {
+    let dist = (high + low).norm();
+    if radius_sum - dist > PLAIN_ENOUGH * radius_sum {
         return (radius_sum - dist, dist);
     }
     let (mut s, mut s_err) = (0.0, 0.0);
@@ -88,7 +86,7 @@ mod tests {
             let high = Vec3::new(0.0, 0.0, dz);
             let h_units = (r_sum / unit) as i128 - (dz / unit) as i128 - (low.z / unit).round() as i128;
             let exact = h_units as f64 * unit;
-            let (h, _) = pair_overlap(&high, &low, r_sum, high.norm_squared());
+            let (h, _) = pair_overlap(&high, &low, r_sum);
             assert!((h / exact - 1.0).abs() < 1e-12, "precise {h:e} vs {exact:e}");
         }
     }
