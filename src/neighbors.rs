@@ -121,6 +121,12 @@ impl NeighborList {
         self.pair_starts[i] as usize
     }
 
+    /// Number of slots at the last build: every slot the list holds is
+    /// below it.
+    pub fn slot_count(&self) -> usize {
+        self.pair_starts.len() - 1
+    }
+
     /// Number of pairs (half-list entries).
     pub fn pair_count(&self) -> usize {
         self.pair_starts.last().map_or(0, |&n| n as usize)

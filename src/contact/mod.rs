@@ -899,15 +899,25 @@ impl Loop<'_> {
                 scratch.gaps.resize(firsts.len(), 0);
             }
         }
+        // The list was built over exactly these slots, so every slot in it
+        // is below their count: checked once here rather than at each of
+        // the loop's four reads, whose checks cost as much as the screen.
+        let (position, radius) = (self.position, self.radius);
+        assert!(self.neighbors.slot_count() == position.len() && radius.len() == position.len());
         let (mut hits, mut gaps) = (0, 0);
         for (p, (&i, &j)) in firsts.iter().zip(seconds).enumerate() {
             let (i, j) = (i as usize, j as usize);
-            let n = self.image.separation(&self.position[i], &self.position[j]);
-            let rsum = self.radius[i] + self.radius[j];
+            // SAFETY: i, j < slot_count = position.len() = radius.len() (asserted above).
+            let (xi, xj, ri, rj) = unsafe {
+                (position.get_unchecked(i), position.get_unchecked(j), radius.get_unchecked(i), radius.get_unchecked(j))
+            };
+            let n = self.image.separation(xi, xj);
+            let rsum = ri + rj;
             let dist2 = n.norm_squared();
             let cut = rsum + extra;
             let close = dist2 < cut * cut;
-            scratch.hits[hits] = p as u32;
+            // SAFETY: hits <= p < firsts.len() <= scratch.hits.len() (resized above).
+            unsafe { *scratch.hits.get_unchecked_mut(hits) = p as u32 };
             hits += usize::from(close);
             if TRACK_GAPS {
                 let reach = rsum + (self.speed[i] + self.speed[j]) * horizon.time + travel;
