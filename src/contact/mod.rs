@@ -901,7 +901,8 @@ impl Loop<'_> {
         }
         // The list was built over exactly these slots, so every slot in it
         // is below their count: checked once here rather than at each of
-        // the loop's four reads, whose checks cost as much as the screen.
+        // the loop's four reads (a compare and a branch each, a good part
+        // of the screen's instructions).
         let (position, radius) = (self.position, self.radius);
         assert!(self.neighbors.slot_count() == position.len() && radius.len() == position.len());
         let (mut hits, mut gaps) = (0, 0);
