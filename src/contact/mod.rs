@@ -275,6 +275,9 @@ pub struct ContactModel {
     next_force: Vec<Vec3>,
     /// The new torques (rotating runs), swapped likewise.
     next_torque: Vec<Vec3>,
+    /// Scratch of damped loops: each particle's velocity as the dashpots
+    /// see it (see [`ContactModel::compute`]).
+    predicted: Vec<Vec3>,
     /// Scratch of the full loop: each particle's [`Motion`].
     motion: Vec<Motion>,
     /// Per task of the force loop, its scratch lists (kept to reuse their
@@ -321,6 +324,7 @@ impl ContactModel {
             reach,
             next_force: Vec::new(),
             next_torque: Vec::new(),
+            predicted: Vec::new(),
             motion: Vec::new(),
             scratch: Vec::new(),
         }
@@ -428,6 +432,7 @@ impl ContactModel {
             force: &mut next,
             torque: &mut next_torque,
             pairs: &mut self.history.states,
+            predicted: &mut self.predicted,
             motion: &mut self.motion,
         };
         let stats = kernel(&self.table, particles, out, &mut self.scratch, neighbors, domain, step);
@@ -446,16 +451,14 @@ struct Out<'a> {
     force: &'a mut [Vec3],
     torque: &'a mut [Vec3],
     pairs: &'a mut [ContactState],
+    predicted: &'a mut Vec<Vec3>,
     motion: &'a mut Vec<Motion>,
 }
 
-/// A particle's velocities as the full loop's laws see them, computed once
-/// per step rather than at each of its contacts.
+/// A particle's velocities as the full loop's springs see them, computed
+/// once per step rather than at each of its contacts.
 #[derive(Debug, Clone, Copy, Default)]
 struct Motion {
-    /// Velocity after the coming half kick, less the rest velocity, m/s
-    /// (for the dashpots; see [`ContactModel::compute`]).
-    predicted: Vec3,
     /// Mean velocity over the last drift, m/s (for the springs).
     drift: Vec3,
     /// Angular velocity after the coming half kick, rad/s.
@@ -787,30 +790,21 @@ struct Loop<'a> {
     radius: &'a [f64],
     inv_mass: &'a [f64],
     material: &'a [u16],
-    relaxation_time: &'a [f64],
-    force: &'a [Vec3],
-    /// Rotating runs: angular velocities (rad/s), 1 / moments of inertia,
-    /// and the previous torques (N m).
+    /// Rotating runs: angular velocities (rad/s) and 1 / moments of inertia.
     spin: &'a [Vec3],
     inv_inertia: &'a [f64],
+    /// Damped loops: each particle's velocity as the dashpots see it, m/s.
+    predicted: &'a [Vec3],
     /// Full loop: each particle's [`Motion`] for this step.
     motion: &'a [Motion],
     step: Step<'a>,
-    /// dt^2 / 12 = half^2 / 3: the rest velocity is -g dt^2 / (12 tau).
-    rest_factor: f64,
 }
 
 impl Loop<'_> {
     /// Velocity of slot `k` as damping laws see it (see [`ContactModel::compute`]).
     #[inline(always)]
     fn predicted<D: NormalDamping>(&self, k: usize) -> Vec3 {
-        if D::ACTIVE {
-            self.velocity[k]
-                + self.force[k] * (self.inv_mass[k] * self.step.half_step)
-                + self.step.gravity[self.material[k] as usize] * (self.rest_factor / self.relaxation_time[k])
-        } else {
-            self.velocity[k]
-        }
+        if D::ACTIVE { self.predicted[k] } else { self.velocity[k] }
     }
 
     /// 1 / (I + m r^2) of slot `k`, 1/(kg m^2): for a sphere I = 2/5 m r^2,
@@ -1017,7 +1011,7 @@ impl Loop<'_> {
         }
         let (ri, rj, mi, mj) = (self.radius[i], self.radius[j], self.material[i], self.material[j]);
         let (motion_i, motion_j) = (self.motion[i], self.motion[j]);
-        let touch = self.pair_touch(i, j, n, h, dist, rsum, motion_i.predicted - motion_j.predicted);
+        let touch = self.pair_touch(i, j, n, h, dist, rsum, self.predicted::<D>(i) - self.predicted::<D>(j));
         let rough = Rough {
             drift_velocity: motion_i.drift - motion_j.drift,
             spin: [self.spin[i], self.spin[j]],
@@ -1159,16 +1153,30 @@ fn forces<D: NormalDamping, const TRACK_GAPS: bool, const FULL: bool>(
         wall_contacts,
         ..
     } = p;
-    let Out { force: out, torque: out_torque, pairs, motion } = out;
+    let Out { force: out, torque: out_torque, pairs, predicted, motion } = out;
+    // dt^2 / 12 = half^2 / 3: the rest velocity is -g dt^2 / (12 tau).
     let rest_factor = step.half_step * step.half_step / 3.0;
+    let kick = step.half_step;
+    if D::ACTIVE {
+        // Once per particle rather than at each of its contacts (a dense
+        // bed has three or more per particle).
+        let one = |k: usize| {
+            let rest = rest_factor / relaxation_time[k];
+            velocity[k] + force[k] * (inv_mass[k] * kick) + step.gravity[material[k] as usize] * rest
+        };
+        predicted.resize(velocity.len(), Vec3::zeros());
+        if step.parallel {
+            predicted.par_iter_mut().enumerate().for_each(|(k, u)| *u = one(k));
+        } else {
+            predicted.iter_mut().enumerate().for_each(|(k, u)| *u = one(k));
+        }
+    }
     if FULL {
         let one = |k: usize| {
             let g = step.gravity[material[k] as usize];
             let rest = rest_factor / relaxation_time[k];
             let v = velocity[k];
-            let kick = step.half_step;
             Motion {
-                predicted: if D::ACTIVE { v + force[k] * (inv_mass[k] * kick) + g * rest } else { v },
                 drift: v - g * (kick - rest),
                 spin_predicted: angular_velocity[k] + torque[k] * (inv_inertia[k] * kick),
             }
@@ -1192,13 +1200,11 @@ fn forces<D: NormalDamping, const TRACK_GAPS: bool, const FULL: bool>(
         radius,
         inv_mass,
         material,
-        relaxation_time,
-        force,
         spin: angular_velocity,
         inv_inertia,
+        predicted,
         motion,
         step,
-        rest_factor,
     };
     let walls = domain.walls.len();
     let stats = if step.parallel {
