@@ -889,9 +889,9 @@ impl Loop<'_> {
         let extra = if FULL { self.step.reach } else { 0.0 };
         if scratch.hits.len() < firsts.len() {
             scratch.hits.resize(firsts.len(), 0);
-            if TRACK_GAPS {
-                scratch.gaps.resize(firsts.len(), 0);
-            }
+        }
+        if TRACK_GAPS && scratch.gaps.len() < firsts.len() {
+            scratch.gaps.resize(firsts.len(), 0);
         }
         // The list was built over exactly these slots, so every slot in it
         // is below their count: checked once here rather than at each of
