@@ -836,6 +836,8 @@ impl Loop<'_> {
         for &p in &listed[..hits] {
             let p = p as usize;
             let (i, j) = (firsts[p] as usize, seconds[p] as usize);
+            // Formed again: cheaper for the few listed pairs than storing
+            // every screened pair's separation.
             let n = self.image.separation(&self.position[i], &self.position[j]);
             let rsum = self.radius[i] + self.radius[j];
             let f = if FULL {
