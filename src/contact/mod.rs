@@ -15,6 +15,7 @@ pub mod history;
 pub mod normal;
 pub mod overlap;
 pub mod rolling;
+mod rough;
 pub mod tangential;
 
 use crate::case::{AdhesionLaw, Case, RollingLaw, TangentialLaw, WALL_MATERIAL};
@@ -24,6 +25,7 @@ use crate::walls::{Domain, Wall};
 use damping::{NormalDamping, Undamped, Viscoelastic};
 use history::{Carried, ContactState, PairHistory};
 use rayon::prelude::*;
+use rough::{BATCH, Batch};
 
 /// A spring in series with a slider and in parallel with a dashpot: the
 /// coefficients of the tangential and EPSD rolling laws for one contact.
@@ -283,6 +285,8 @@ pub struct ContactModel {
     /// Per task of the force loop, its scratch lists (kept to reuse their
     /// allocations).
     scratch: Vec<Scratch>,
+    /// Whether the full loop's laws may run in AVX2 registers.
+    wide: bool,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -327,7 +331,16 @@ impl ContactModel {
             predicted: Vec::new(),
             motion: Vec::new(),
             scratch: Vec::new(),
+            wide: crate::integrate::has_avx2(),
         }
+    }
+
+    /// The same model restricted to scalar code (`false`), or allowed AVX2
+    /// for the full loop's laws where the CPU has it (`true`, the default):
+    /// the two give the same numbers to the bit.
+    pub fn with_vector_kernels(mut self, allowed: bool) -> Self {
+        self.wide = allowed && crate::integrate::has_avx2();
+        self
     }
 
     /// Whether contacts exert torques, so the particles must rotate.
@@ -427,6 +440,7 @@ impl ContactModel {
             laws: self.laws,
             evaluation: self.evaluation,
             reach: self.reach,
+            wide: self.wide,
         };
         let out = Out {
             force: &mut next,
@@ -506,23 +520,6 @@ struct Rough {
     continuing: bool,
 }
 
-impl Rough {
-    /// Rolling inertia I_r = 1 / (1 / (I_i + m_i r_i^2) + 1 / (I_j + m_j r_j^2)), kg m^2.
-    fn rolling_inertia(&self) -> f64 {
-        1.0 / (self.inv_moments[0] + self.inv_moments[1])
-    }
-}
-
-/// Force and torques of one contact of the full loop.
-struct Exchange {
-    /// Force on `i`, N.
-    force: Vec3,
-    /// Torque on `i` and on the other body, N m.
-    torque: [Vec3; 2],
-    /// Approach speed, m/s (positive when closing).
-    approach: f64,
-}
-
 /// Force on `i` from one contact, which counts as `sides` touching entries
 /// (2 for a pair, seen from both particles; 1 for a wall); records the
 /// contact in `stats` (the impact measure only for the adaptive step).
@@ -541,134 +538,49 @@ fn contact_force<D: NormalDamping, const ADAPTIVE: bool>(
     if D::ACTIVE {
         magnitude = (magnitude + D::force(c.alpha, k, 1.0 / c.inv_reduced_mass, sqrt_h, approach)).max(0.0);
     }
-    record::<ADAPTIVE>(c, k, sqrt_h, approach, sides, i, stats);
+    let seen = Measured {
+        overlap: c.overlap,
+        stiffness: k,
+        sqrt_overlap: sqrt_h,
+        approach,
+        inv_reduced_mass: c.inv_reduced_mass,
+        smaller_diameter: c.smaller_diameter,
+    };
+    record::<ADAPTIVE>(&seen, sides, i, stats);
     (c.unit * magnitude, approach)
 }
 
-/// Records a touching contact in `stats`.
-#[inline(always)]
-fn record<const ADAPTIVE: bool>(
-    c: &Touch,
-    k: f64,
-    sqrt_h: f64,
+/// What [`record`] learns from one touching contact.
+struct Measured {
+    /// Overlap, m.
+    overlap: f64,
+    /// Hertz stiffness K, N/m^1.5.
+    stiffness: f64,
+    /// sqrt of the overlap (zero when apart), m^1/2.
+    sqrt_overlap: f64,
+    /// Approach speed, m/s (positive when closing).
     approach: f64,
-    sides: usize,
-    i: usize,
-    stats: &mut ContactStats,
-) {
+    /// 1 / m*, 1/kg.
+    inv_reduced_mass: f64,
+    /// Smaller diameter of the two (a wall counts as larger), m.
+    smaller_diameter: f64,
+}
+
+/// Records a touching contact, which counts as `sides` entries, of slot `i` in `stats`.
+#[inline(always)]
+fn record<const ADAPTIVE: bool>(c: &Measured, sides: usize, i: usize, stats: &mut ContactStats) {
     let h = c.overlap.max(0.0);
     stats.touching += sides;
     stats.overlap_sum += sides as f64 * h;
     if ADAPTIVE {
-        let k_over_m = k * c.inv_reduced_mass;
-        let v_eff2 = approach * approach + 0.8 * k_over_m * h * h * sqrt_h;
+        let k_over_m = c.stiffness * c.inv_reduced_mass;
+        let v_eff2 = c.approach * c.approach + 0.8 * k_over_m * h * h * c.sqrt_overlap;
         let k_over_m2 = k_over_m * k_over_m;
         stats.impact_measure = stats.impact_measure.max(k_over_m2 * k_over_m2 * v_eff2);
     }
     if h > stats.max_overlap.0 * c.smaller_diameter {
         stats.max_overlap = (h / c.smaller_diameter, i);
     }
-}
-
-/// The contact of the full loop, if the bodies are in contact: the normal
-/// law with adhesion, damping, the tangential spring and rolling
-/// resistance, updating the contact's `state`.
-#[inline(always)]
-fn rough_contact<D: NormalDamping, const ADAPTIVE: bool>(
-    c: &Touch,
-    r: &Rough,
-    state: &mut ContactState,
-    step: &Step<'_>,
-    sides: usize,
-    i: usize,
-    stats: &mut ContactStats,
-) -> Option<Exchange> {
-    let h = c.overlap;
-    let (surface, radius) = (r.surface, c.reduced_radius);
-    let sqrt_r = radius.sqrt();
-    let k = c.modulus * sqrt_r;
-    let sqrt_h = h.max(0.0).sqrt();
-    // Elastic normal force (with adhesion), contact radius and pull-off.
-    let (elastic, contact_radius, pull_off) = match step.laws.adhesion {
-        AdhesionLaw::Off | AdhesionLaw::Dmt if h <= 0.0 => return None,
-        AdhesionLaw::Off => (normal::force(k, h, sqrt_h), sqrt_r * sqrt_h, 0.0),
-        AdhesionLaw::Dmt => {
-            let pull = adhesion::dmt_pull_off(surface.work, radius);
-            (normal::force(k, h, sqrt_h) - pull, sqrt_r * sqrt_h, pull)
-        }
-        AdhesionLaw::Jkr => {
-            if h <= 0.0 {
-                let jkr = adhesion::Jkr { modulus: c.modulus, reduced_radius: radius, work: surface.work };
-                if !(r.continuing && h > jkr.separation_overlap()) {
-                    return None;
-                }
-            }
-            let inv_radius = 1.0 / radius;
-            let guess = if r.continuing { state.contact_root } else { 0.0 };
-            let root = adhesion::root_of_radius(h, inv_radius, surface.jkr.c, guess);
-            state.contact_root = root;
-            let force = adhesion::force_of_root(root, c.modulus, inv_radius, surface.jkr.b);
-            (force, root * root, adhesion::jkr_pull_off(surface.work, radius))
-        }
-    };
-    if !r.continuing {
-        *state = ContactState { contact_root: state.contact_root, ..ContactState::default() };
-    }
-    state.seen = step.evaluation;
-    let approach = -c.relative_velocity.dot(&c.unit);
-    // The normal dashpot coefficient, N s/m (zero without damping).
-    let dashpot = if D::ACTIVE && h > 0.0 { D::coefficient(c.alpha, k, 1.0 / c.inv_reduced_mass, sqrt_h) } else { 0.0 };
-    let mut normal_force = elastic + dashpot * approach;
-    let load = if step.laws.adhesion == AdhesionLaw::Off {
-        normal_force = normal_force.max(0.0);
-        normal_force
-    } else {
-        (elastic + 2.0 * pull_off).abs()
-    };
-    record::<ADAPTIVE>(c, k, sqrt_h, approach, sides, i, stats);
-    let n = c.unit;
-    let normal_stiffness = 1.5 * c.modulus * contact_radius;
-    if ADAPTIVE && step.laws.adhesion == AdhesionLaw::Jkr {
-        let linear = normal::linear_measure(normal_stiffness, c.inv_reduced_mass);
-        stats.impact_measure = stats.impact_measure.max(linear);
-    }
-    let dt = 2.0 * step.half_step;
-    let mut force = n * normal_force;
-    let mut torque = [Vec3::zeros(); 2];
-    if step.laws.tangential == TangentialLaw::Mindlin {
-        let stiffness = surface.tangential_ratio * normal_stiffness;
-        // Tsuji's tangential dashpot alpha sqrt(m* k_t): the normal one
-        // scaled by sqrt(k_t / (K sqrt(h))).
-        let damping = dashpot * surface.tangential_damping;
-        let at_contact = |v: &Vec3, spin: &[Vec3; 2]| {
-            let v = v - (spin[0] * r.lever[0] + spin[1] * r.lever[1]).cross(&n);
-            v - n * n.dot(&v)
-        };
-        let slip = at_contact(&r.drift_velocity, &r.spin);
-        let damped = if D::ACTIVE { at_contact(&c.relative_velocity, &r.spin_predicted) } else { Vec3::zeros() };
-        let law = SpringSlider { stiffness, damping, limit: surface.friction * load };
-        let tangential = tangential::force(&mut state.spring, &n, &slip, &damped, dt, &law);
-        force += tangential;
-        let arm = n.cross(&tangential);
-        torque = [-arm * r.lever[0], -arm * r.lever[1]];
-    }
-    if step.laws.rolling != RollingLaw::Off {
-        let rolling_velocity = rolling::rolling_part(&(r.spin[0] - r.spin[1]), &n);
-        let limit = surface.rolling_friction * radius * load;
-        let resisting = match step.laws.rolling {
-            RollingLaw::Epsd => {
-                let stiffness = rolling::epsd_stiffness(normal_stiffness, surface.rolling_friction, radius);
-                let damping = 2.0 * step.laws.rolling_damping * (r.rolling_inertia() * stiffness).sqrt();
-                let damped = rolling::rolling_part(&(r.spin_predicted[0] - r.spin_predicted[1]), &n);
-                let law = SpringSlider { stiffness, damping, limit };
-                rolling::epsd(&mut state.rolling, &n, &rolling_velocity, &damped, dt, &law)
-            }
-            _ => rolling::constant_torque(&rolling_velocity, limit),
-        };
-        torque[0] += resisting;
-        torque[1] -= resisting;
-    }
-    Some(Exchange { force, torque, approach })
 }
 
 /// Stamps a first contact time on a particle that had none: the contact
@@ -700,6 +612,8 @@ struct Step<'a> {
     evaluation: u64,
     /// JKR reach beyond touching, m.
     reach: f64,
+    /// Whether the full loop's laws may run in AVX2 registers.
+    wide: bool,
 }
 
 /// The minimum-image separation of [`Domain::separation`] with the periodic
@@ -832,7 +746,8 @@ impl Loop<'_> {
         // The pairs write into the span, which holds the list.
         let listed = std::mem::take(&mut span.scratch.hits);
         // The slot whose pair forces are being summed, and their sum.
-        let (mut owner, mut sum) = (usize::MAX, Vec3::zeros());
+        let mut owner = Owner::none();
+        let mut pending = Pending::default();
         for &p in &listed[..hits] {
             let p = p as usize;
             let (i, j) = (firsts[p] as usize, seconds[p] as usize);
@@ -840,18 +755,25 @@ impl Loop<'_> {
             // every screened pair's separation.
             let n = self.image.separation(&self.position[i], &self.position[j]);
             let rsum = self.radius[i] + self.radius[j];
-            let f = if FULL {
-                self.rough_pair::<D, TRACK_GAPS>(&mut span, i, j, first_pair + p, &n, rsum, &mut stats)
+            if FULL {
+                self.rough_pair::<D, TRACK_GAPS>(
+                    &mut span,
+                    &mut pending,
+                    &mut owner,
+                    i,
+                    j,
+                    first_pair + p,
+                    &n,
+                    rsum,
+                    &mut stats,
+                );
             } else {
-                self.pair::<D, TRACK_GAPS>(&mut span, i, j, &n, rsum, &mut stats)
-            };
-            if i != owner {
-                if owner != usize::MAX {
-                    span.force[owner - slots.start] += sum;
-                }
-                (owner, sum) = (i, Vec3::zeros());
+                let f = self.pair::<D, TRACK_GAPS>(&mut span, i, j, &n, rsum, &mut stats);
+                owner.add(&mut span, i, f);
             }
-            sum += f;
+        }
+        if FULL {
+            self.flush::<D, TRACK_GAPS>(&mut span, &mut pending, &mut owner, &mut stats);
         }
         span.scratch.hits = listed;
         if TRACK_GAPS {
@@ -862,13 +784,19 @@ impl Loop<'_> {
                 self.gap::<D>(i, j, self.radius[i] + self.radius[j], n.norm_squared(), &mut stats);
             }
         }
-        if owner != usize::MAX {
-            span.force[owner - slots.start] += sum;
-        }
+        owner.finish(&mut span);
         for &i in self.neighbors.near_walls(slots.clone()) {
             let i = i as usize;
-            let f = self.on_walls::<D, TRACK_GAPS, FULL>(&mut span, i, self.neighbors.walls_of(i), &mut stats);
-            span.force[i - slots.start] += f;
+            if FULL {
+                self.rough_walls::<D, TRACK_GAPS>(&mut span, &mut pending, &mut owner, i, &mut stats);
+            } else {
+                let f = self.on_walls::<D, TRACK_GAPS>(&mut span, i, &mut stats);
+                span.force[i - slots.start] += f;
+            }
+        }
+        if FULL {
+            self.flush::<D, TRACK_GAPS>(&mut span, &mut pending, &mut owner, &mut stats);
+            owner.finish(&mut span);
         }
         stats
     }
@@ -987,53 +915,116 @@ impl Loop<'_> {
         }
     }
 
+    /// Whether a contact of overlap `h` (m) holds: touching, or a JKR
+    /// contact made before (`continuing`) that has not yet reached its
+    /// separation overlap.
+    #[inline(always)]
+    fn holds(&self, h: f64, continuing: bool, c: &Touch, surface: &Surface) -> bool {
+        h > 0.0
+            || (self.step.laws.adhesion == AdhesionLaw::Jkr
+                && continuing
+                && h > adhesion::Jkr { modulus: c.modulus, reduced_radius: c.reduced_radius, work: surface.work }
+                    .separation_overlap())
+    }
+
     /// The full loop's pair `i`, `j` (pair index `index`), near or in
-    /// contact, with its reaction on `j`.
+    /// contact: gathered into the batch if it holds (computed when the batch
+    /// is full), else timed as a gap.
     #[allow(clippy::too_many_arguments)]
     #[inline(never)]
     fn rough_pair<D: NormalDamping, const TRACK_GAPS: bool>(
         &self,
         span: &mut Span<'_>,
+        pending: &mut Pending,
+        owner: &mut Owner,
         i: usize,
         j: usize,
         index: usize,
         n: &Vec3,
         rsum: f64,
         stats: &mut ContactStats,
-    ) -> Vec3 {
+    ) {
         let (h, dist) = overlap::pair_overlap(n, &(self.position_low[i] - self.position_low[j]), rsum);
-        let state = &mut span.pairs[index - span.pair_start];
-        let continuing = state.seen + 1 == self.step.evaluation;
+        let state = index - span.pair_start;
+        let continuing = span.pairs[state].seen + 1 == self.step.evaluation;
         if !(h > 0.0 || continuing) {
             // Neither touching nor a made contact that may hold beyond.
             if TRACK_GAPS {
                 self.gap::<D>(i, j, rsum, n.norm_squared(), stats);
             }
-            return Vec3::zeros();
+            return;
         }
         let (ri, rj, mi, mj) = (self.radius[i], self.radius[j], self.material[i], self.material[j]);
-        let (motion_i, motion_j) = (self.motion[i], self.motion[j]);
         let touch = self.pair_touch(i, j, n, h, dist, rsum, self.predicted::<D>(i) - self.predicted::<D>(j));
+        let surface = self.table.surface(mi, mj);
+        if !self.holds(h, continuing, &touch, &surface) {
+            if TRACK_GAPS && h < 0.0 {
+                self.gap::<D>(i, j, rsum, n.norm_squared(), stats);
+            }
+            return;
+        }
+        let (motion_i, motion_j) = (self.motion[i], self.motion[j]);
         let rough = Rough {
             drift_velocity: motion_i.drift - motion_j.drift,
             spin: [self.spin[i], self.spin[j]],
             spin_predicted: [motion_i.spin_predicted, motion_j.spin_predicted],
             lever: [ri - 0.5 * h, rj - 0.5 * h],
             inv_moments: [self.inv_rolling_moment(i), self.inv_rolling_moment(j)],
-            surface: self.table.surface(mi, mj),
+            surface,
             continuing,
         };
-        let Some(exchange) = rough_contact::<D, TRACK_GAPS>(&touch, &rough, state, &self.step, 2, i, stats) else {
-            if TRACK_GAPS && h < 0.0 {
-                self.gap::<D>(i, j, rsum, n.norm_squared(), stats);
+        pending.push(&touch, &rough, &span.pairs[state], Target { i, other: Other::Pair(j), state });
+        if pending.batch.is_full() {
+            self.flush::<D, TRACK_GAPS>(span, pending, owner, stats);
+        }
+    }
+
+    /// Computes the gathered contacts and applies them in the order they
+    /// were gathered: records, contact states, torques, first contacts,
+    /// reactions, and the forces summed per slot in `owner`.
+    #[inline(never)]
+    fn flush<D: NormalDamping, const TRACK_GAPS: bool>(
+        &self,
+        span: &mut Span<'_>,
+        pending: &mut Pending,
+        owner: &mut Owner,
+        stats: &mut ContactStats,
+    ) {
+        let laws = &self.step.laws;
+        let batch = &mut pending.batch;
+        batch.compute::<D>(laws, 2.0 * self.step.half_step, self.step.wide);
+        for (k, t) in pending.targets[..batch.len()].iter().enumerate() {
+            let out = batch.outcome(k);
+            let h = pending.overlap[k];
+            let seen = Measured {
+                overlap: h,
+                stiffness: out.stiffness,
+                sqrt_overlap: out.sqrt_overlap,
+                approach: out.approach,
+                inv_reduced_mass: pending.inv_reduced_mass[k],
+                smaller_diameter: pending.smaller_diameter[k],
+            };
+            let sides = if matches!(t.other, Other::Pair(_)) { 2 } else { 1 };
+            record::<TRACK_GAPS>(&seen, sides, t.i, stats);
+            if TRACK_GAPS && laws.adhesion == AdhesionLaw::Jkr {
+                let linear = normal::linear_measure(out.normal_stiffness, pending.inv_reduced_mass[k]);
+                stats.impact_measure = stats.impact_measure.max(linear);
             }
-            return Vec3::zeros();
-        };
-        let k = i - span.start;
-        stamp_first_contact(&mut span.first_contact[k], self.step.time, h, exchange.approach);
-        span.torque[k] += exchange.torque[0];
-        self.react(span, j, exchange.force, exchange.torque[1], h, exchange.approach);
-        exchange.force
+            let state = match t.other {
+                Other::Pair(_) => &mut span.pairs[t.state],
+                Other::Wall => &mut span.walls[t.state],
+            };
+            batch.store_state(k, laws, state);
+            state.seen = self.step.evaluation;
+            let local = t.i - span.start;
+            stamp_first_contact(&mut span.first_contact[local], self.step.time, h, out.approach);
+            span.torque[local] += out.torque[0];
+            if let Other::Pair(j) = t.other {
+                self.react(span, j, out.force, out.torque[1], h, out.approach);
+            }
+            owner.add(span, t.i, out.force);
+        }
+        batch.clear();
     }
 
     /// Times the closing of the gap between `i` and `j`, whose centres are
@@ -1056,76 +1047,187 @@ impl Loop<'_> {
         }
     }
 
-    /// Force on `i` from the walls in the mask `near` (bit w: wall w).
-    #[inline(never)]
-    fn on_walls<D: NormalDamping, const TRACK_GAPS: bool, const FULL: bool>(
+    /// Visits the walls near slot `i` that it touches or is within
+    /// `reach` (m) of, with their gaps (m, negative when overlapping); times
+    /// the others as gaps.
+    #[inline(always)]
+    fn each_wall<const TRACK_GAPS: bool>(
         &self,
-        span: &mut Span<'_>,
         i: usize,
-        near: u8,
+        reach: f64,
         stats: &mut ContactStats,
-    ) -> Vec3 {
+        mut visit: impl FnMut(usize, f64, &mut ContactStats),
+    ) {
         let (xi, ri) = (self.position[i], self.radius[i]);
-        let k = i - span.start;
-        let mut f = Vec3::zeros();
-        let mut near = near;
+        let mut near = self.neighbors.walls_of(i);
         while near != 0 {
             let w = near.trailing_zeros() as usize;
             let wall = &self.walls[w];
             near &= near - 1;
             let gap = -overlap::wall_overlap(wall.distance(&xi), self.position_low[i][wall.axis] * wall.inward, ri);
-            if gap >= if FULL { self.step.reach } else { 0.0 } {
+            if gap >= reach {
                 if TRACK_GAPS {
                     let t = closing_time(gap, self.speed[i], 0.5 * self.step.horizon.gravity);
                     stats.min_closing_time = stats.min_closing_time.min(t);
                 }
                 continue;
             }
-            let mut unit = Vec3::zeros();
-            unit[wall.axis] = wall.inward;
-            let mi = self.material[i];
-            let touch = Touch {
-                overlap: -gap,
-                unit,
-                relative_velocity: self.predicted::<D>(i),
-                reduced_radius: ri,
-                inv_reduced_mass: self.inv_mass[i],
-                modulus: self.table.wall_modulus(mi),
-                alpha: self.table.wall_alpha[mi as usize],
-                smaller_diameter: 2.0 * ri,
-            };
-            let (fw, approach) = if FULL {
-                let state = &mut span.walls[k * self.walls.len() + w];
-                let rough = Rough {
-                    drift_velocity: self.motion[i].drift,
-                    spin: [self.spin[i], Vec3::zeros()],
-                    spin_predicted: [self.motion[i].spin_predicted, Vec3::zeros()],
-                    // The contact point lies on the wall plane.
-                    lever: [ri + gap, 0.0],
-                    inv_moments: [self.inv_rolling_moment(i), 0.0],
-                    surface: self.table.wall_surface(mi),
-                    continuing: state.seen + 1 == self.step.evaluation,
-                };
-                match rough_contact::<D, TRACK_GAPS>(&touch, &rough, state, &self.step, 1, i, stats) {
-                    Some(exchange) => {
-                        span.torque[k] += exchange.torque[0];
-                        (exchange.force, exchange.approach)
-                    }
-                    None => {
-                        if TRACK_GAPS && gap > 0.0 {
-                            let t = closing_time(gap, self.speed[i], 0.5 * self.step.horizon.gravity);
-                            stats.min_closing_time = stats.min_closing_time.min(t);
-                        }
-                        continue;
-                    }
-                }
-            } else {
-                contact_force::<D, TRACK_GAPS>(&touch, 1, i, stats)
-            };
+            visit(w, gap, stats);
+        }
+    }
+
+    /// The [`Touch`] of slot `i` and wall `w` at `gap` (m).
+    #[inline(always)]
+    fn wall_touch<D: NormalDamping>(&self, i: usize, w: usize, gap: f64) -> Touch {
+        let wall = &self.walls[w];
+        let mut unit = Vec3::zeros();
+        unit[wall.axis] = wall.inward;
+        let (mi, ri) = (self.material[i], self.radius[i]);
+        Touch {
+            overlap: -gap,
+            unit,
+            relative_velocity: self.predicted::<D>(i),
+            reduced_radius: ri,
+            inv_reduced_mass: self.inv_mass[i],
+            modulus: self.table.wall_modulus(mi),
+            alpha: self.table.wall_alpha[mi as usize],
+            smaller_diameter: 2.0 * ri,
+        }
+    }
+
+    /// Force on `i` from the walls it touches.
+    #[inline(never)]
+    fn on_walls<D: NormalDamping, const TRACK_GAPS: bool>(
+        &self,
+        span: &mut Span<'_>,
+        i: usize,
+        stats: &mut ContactStats,
+    ) -> Vec3 {
+        let k = i - span.start;
+        let mut f = Vec3::zeros();
+        self.each_wall::<TRACK_GAPS>(i, 0.0, stats, |w, gap, stats| {
+            let (fw, approach) = contact_force::<D, TRACK_GAPS>(&self.wall_touch::<D>(i, w, gap), 1, i, stats);
             f += fw;
             stamp_first_contact(&mut span.first_contact[k], self.step.time, -gap, approach);
-        }
+        });
         f
+    }
+
+    /// The full loop's wall contacts of `i`: gathered into the batch as
+    /// [`Self::rough_pair`] gathers pairs.
+    #[inline(never)]
+    fn rough_walls<D: NormalDamping, const TRACK_GAPS: bool>(
+        &self,
+        span: &mut Span<'_>,
+        pending: &mut Pending,
+        owner: &mut Owner,
+        i: usize,
+        stats: &mut ContactStats,
+    ) {
+        let k = i - span.start;
+        self.each_wall::<TRACK_GAPS>(i, self.step.reach, stats, |w, gap, stats| {
+            let touch = self.wall_touch::<D>(i, w, gap);
+            let state = k * self.walls.len() + w;
+            let continuing = span.walls[state].seen + 1 == self.step.evaluation;
+            let surface = self.table.wall_surface(self.material[i]);
+            if !self.holds(-gap, continuing, &touch, &surface) {
+                if TRACK_GAPS && gap > 0.0 {
+                    let t = closing_time(gap, self.speed[i], 0.5 * self.step.horizon.gravity);
+                    stats.min_closing_time = stats.min_closing_time.min(t);
+                }
+                return;
+            }
+            let rough = Rough {
+                drift_velocity: self.motion[i].drift,
+                spin: [self.spin[i], Vec3::zeros()],
+                spin_predicted: [self.motion[i].spin_predicted, Vec3::zeros()],
+                // The contact point lies on the wall plane.
+                lever: [self.radius[i] + gap, 0.0],
+                inv_moments: [self.inv_rolling_moment(i), 0.0],
+                surface,
+                continuing,
+            };
+            pending.push(&touch, &rough, &span.walls[state], Target { i, other: Other::Wall, state });
+            if pending.batch.is_full() {
+                self.flush::<D, TRACK_GAPS>(span, pending, owner, stats);
+            }
+        });
+    }
+}
+
+/// Where a gathered contact's results go.
+#[derive(Debug, Clone, Copy, Default)]
+struct Target {
+    /// Slot of the first body.
+    i: usize,
+    /// The other body.
+    other: Other,
+    /// Index of the contact's state in the span's pair or wall states.
+    state: usize,
+}
+
+/// The other body of a contact of the full loop.
+#[derive(Debug, Clone, Copy, Default)]
+enum Other {
+    /// The later slot of a pair.
+    Pair(usize),
+    /// A wall.
+    #[default]
+    Wall,
+}
+
+/// Contacts of the full loop gathered for [`rough::Batch`], with where
+/// their results go and what [`record`] needs of them.
+#[derive(Debug, Clone, Default)]
+struct Pending {
+    batch: Batch,
+    targets: [Target; BATCH],
+    overlap: [f64; BATCH],
+    inv_reduced_mass: [f64; BATCH],
+    smaller_diameter: [f64; BATCH],
+}
+
+impl Pending {
+    #[inline(always)]
+    fn push(&mut self, c: &Touch, r: &Rough, state: &ContactState, target: Target) {
+        let k = self.batch.len();
+        self.targets[k] = target;
+        self.overlap[k] = c.overlap;
+        self.inv_reduced_mass[k] = c.inv_reduced_mass;
+        self.smaller_diameter[k] = c.smaller_diameter;
+        self.batch.push(c, r, state);
+    }
+}
+
+/// The slot whose own contact forces are being summed, and their sum: the
+/// sum is added to the slot's force once, when the next slot begins.
+struct Owner {
+    slot: usize,
+    sum: Vec3,
+}
+
+impl Owner {
+    fn none() -> Owner {
+        Owner { slot: usize::MAX, sum: Vec3::zeros() }
+    }
+
+    /// Adds the force `f` (N) on slot `i`.
+    #[inline(always)]
+    fn add(&mut self, span: &mut Span<'_>, i: usize, f: Vec3) {
+        if i != self.slot {
+            self.finish(span);
+            self.slot = i;
+        }
+        self.sum += f;
+    }
+
+    /// Adds the sum to its slot and starts afresh.
+    #[inline(always)]
+    fn finish(&mut self, span: &mut Span<'_>) {
+        if self.slot != usize::MAX {
+            span.force[self.slot - span.start] += self.sum;
+        }
+        *self = Owner::none();
     }
 }
 

@@ -26,7 +26,8 @@ pub fn rolling_part(relative: &Vec3, unit: &Vec3) -> Vec3 {
 #[inline(always)]
 pub fn constant_torque(rolling: &Vec3, limit: f64) -> Vec3 {
     let speed = rolling.norm();
-    if speed > 0.0 { rolling * (-limit / speed) } else { Vec3::zeros() }
+    let torque = rolling * (-limit / speed);
+    if speed > 0.0 { torque } else { Vec3::zeros() }
 }
 
 /// EPSD law: the torque on the first body (N m). `spring` is the stored
@@ -34,25 +35,22 @@ pub fn constant_torque(rolling: &Vec3, limit: f64) -> Vec3 {
 /// size, advanced by -k_r times the rolling angle over `dt` (s), capped at
 /// the full torque. `law` holds k_r (N m/rad), C_r (N m s/rad, against the
 /// rolling velocity `damped`, rad/s) and mu_r R* |F_n0| (N m).
+///
+/// Selects rather than branches, as in [`super::tangential::force`].
 #[inline(always)]
 pub fn epsd(spring: &mut Vec3, unit: &Vec3, rolling: &Vec3, damped: &Vec3, dt: f64, law: &SpringSlider) -> Vec3 {
     let SpringSlider { stiffness, damping, limit } = *law;
     let size2 = spring.norm_squared();
-    let mut m = *spring - unit * unit.dot(spring);
-    let turned2 = m.norm_squared();
-    if turned2 > 0.0 && turned2 != size2 {
-        m *= (size2 / turned2).sqrt();
-    }
-    m -= rolling * (stiffness * dt);
+    let projected = *spring - unit * unit.dot(spring);
+    let turned2 = projected.norm_squared();
+    let turn = (turned2 > 0.0) & (turned2 != size2);
+    let turned = projected * (size2 / turned2).sqrt();
+    let m = if turn { turned } else { projected } - rolling * (stiffness * dt);
     let magnitude2 = m.norm_squared();
-    let torque = if magnitude2 >= limit * limit {
-        m *= if magnitude2 > 0.0 { limit / magnitude2.sqrt() } else { 0.0 };
-        m
-    } else {
-        m - damped * damping
-    };
-    *spring = m;
-    torque
+    let scale = if magnitude2 > 0.0 { limit / magnitude2.sqrt() } else { 0.0 };
+    let capped = magnitude2 >= limit * limit;
+    *spring = if capped { m * scale } else { m };
+    if capped { *spring } else { m - damped * damping }
 }
 
 /// The EPSD rolling stiffness 2.25 k_n mu_r^2 R*^2 (N m/rad) for normal

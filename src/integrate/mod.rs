@@ -141,9 +141,9 @@ impl Default for Integrator {
     }
 }
 
-/// Whether this CPU runs the drift's AVX2 kernel: detected at run time, so
-/// one binary serves every x86-64 machine.
-fn has_avx2() -> bool {
+/// Whether this CPU runs the AVX2 kernels: detected at run time, so one
+/// binary serves every x86-64 machine.
+pub(crate) fn has_avx2() -> bool {
     #[cfg(target_arch = "x86_64")]
     {
         std::arch::is_x86_feature_detected!("avx2")

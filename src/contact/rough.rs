@@ -1,0 +1,451 @@
+//! The full loop's contact laws, computed on a batch of contacts at once.
+//!
+//! One contact of the full model is a long chain of square roots and
+//! divisions (distance, dashpots, the springs' turn and slip limits), and
+//! one contact at a time the CPU waits on that chain. The loop therefore
+//! gathers up to [`BATCH`] touching contacts into lanes (one array per
+//! quantity), runs each law over all lanes in a loop of its own, written
+//! without branches so that several contacts are in flight at once (in SIMD
+//! registers: [`Batch::compute`] uses AVX2 where the CPU has it), and then
+//! scatters the results in the order it gathered them. Each lane does the
+//! arithmetic of the one-contact-at-a-time law, operation for operation
+//! (no fused multiply-add), so the forces are the same to the bit either way.
+
+use super::damping::NormalDamping;
+use super::history::ContactState;
+use super::{Laws, Rough, SpringSlider, Touch, adhesion, normal, rolling, tangential};
+use crate::case::{AdhesionLaw, RollingLaw, TangentialLaw};
+use crate::particles::Vec3;
+
+/// Contacts per batch: four AVX2 registers per quantity.
+pub const BATCH: usize = 16;
+
+type Lanes = [f64; BATCH];
+
+/// A vector quantity of the batch, one array per component.
+#[derive(Debug, Clone, Copy)]
+struct Lanes3 {
+    x: Lanes,
+    y: Lanes,
+    z: Lanes,
+}
+
+impl Lanes3 {
+    const ZERO: Lanes3 = Lanes3 { x: [0.0; BATCH], y: [0.0; BATCH], z: [0.0; BATCH] };
+
+    #[inline(always)]
+    fn get(&self, k: usize) -> Vec3 {
+        Vec3::new(self.x[k], self.y[k], self.z[k])
+    }
+
+    #[inline(always)]
+    fn set(&mut self, k: usize, v: Vec3) {
+        (self.x[k], self.y[k], self.z[k]) = (v.x, v.y, v.z);
+    }
+}
+
+/// What a computed contact gives back to the loop.
+#[derive(Debug, Clone, Copy)]
+pub struct Outcome {
+    /// Force on `i`, N.
+    pub force: Vec3,
+    /// Torque on `i` and on the other body, N m.
+    pub torque: [Vec3; 2],
+    /// Approach speed, m/s (positive when closing).
+    pub approach: f64,
+    /// Hertz stiffness K = E sqrt(R*), N/m^1.5.
+    pub stiffness: f64,
+    /// sqrt of the overlap (zero when apart), m^1/2.
+    pub sqrt_overlap: f64,
+    /// Normal contact stiffness 1.5 E a, N/m.
+    pub normal_stiffness: f64,
+}
+
+/// Up to [`BATCH`] contacts, one array per quantity. Lanes at and beyond
+/// `len` hold stale numbers; the laws run on them too (the arithmetic
+/// cannot trap) and their results are never read.
+#[derive(Debug, Clone)]
+pub struct Batch {
+    len: usize,
+    overlap: Lanes,
+    unit: Lanes3,
+    velocity: Lanes3,
+    drift: Lanes3,
+    spin: [Lanes3; 2],
+    spin_predicted: [Lanes3; 2],
+    lever: [Lanes; 2],
+    inv_moments: [Lanes; 2],
+    reduced_radius: Lanes,
+    inv_reduced_mass: Lanes,
+    modulus: Lanes,
+    alpha: Lanes,
+    friction: Lanes,
+    rolling_friction: Lanes,
+    work: Lanes,
+    tangential_ratio: Lanes,
+    tangential_damping: Lanes,
+    jkr_c: Lanes,
+    jkr_b: Lanes,
+    /// The tangential spring, m, and the EPSD rolling spring, N m: the
+    /// contact's on entry (zero for a new contact), updated by the laws.
+    spring: Lanes3,
+    rolling: Lanes3,
+    /// JKR: sqrt of the contact radius, m^1/2: the Newton start on entry
+    /// (zero for none), the root after.
+    root: Lanes,
+    // Results and the normal law's intermediates.
+    force: Lanes3,
+    torque: [Lanes3; 2],
+    approach: Lanes,
+    stiffness: Lanes,
+    sqrt_overlap: Lanes,
+    normal_stiffness: Lanes,
+    dashpot: Lanes,
+    load: Lanes,
+}
+
+impl Default for Batch {
+    fn default() -> Batch {
+        let (zero, zero3) = ([0.0; BATCH], Lanes3::ZERO);
+        Batch {
+            len: 0,
+            overlap: zero,
+            unit: zero3,
+            velocity: zero3,
+            drift: zero3,
+            spin: [zero3; 2],
+            spin_predicted: [zero3; 2],
+            lever: [zero; 2],
+            inv_moments: [zero; 2],
+            reduced_radius: zero,
+            inv_reduced_mass: zero,
+            modulus: zero,
+            alpha: zero,
+            friction: zero,
+            rolling_friction: zero,
+            work: zero,
+            tangential_ratio: zero,
+            tangential_damping: zero,
+            jkr_c: zero,
+            jkr_b: zero,
+            spring: zero3,
+            rolling: zero3,
+            root: zero,
+            force: zero3,
+            torque: [zero3; 2],
+            approach: zero,
+            stiffness: zero,
+            sqrt_overlap: zero,
+            normal_stiffness: zero,
+            dashpot: zero,
+            load: zero,
+        }
+    }
+}
+
+impl Batch {
+    /// Number of contacts gathered.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// Whether the batch is full.
+    pub fn is_full(&self) -> bool {
+        self.len == BATCH
+    }
+
+    /// Empties the batch.
+    pub fn clear(&mut self) {
+        self.len = 0;
+    }
+
+    /// Adds the contact `c`, `r`, whose stored state is `state` (ignored
+    /// when the contact is new).
+    #[inline(always)]
+    pub fn push(&mut self, c: &Touch, r: &Rough, state: &ContactState) {
+        let k = self.len;
+        self.len += 1;
+        self.overlap[k] = c.overlap;
+        self.unit.set(k, c.unit);
+        self.velocity.set(k, c.relative_velocity);
+        self.drift.set(k, r.drift_velocity);
+        for side in 0..2 {
+            self.spin[side].set(k, r.spin[side]);
+            self.spin_predicted[side].set(k, r.spin_predicted[side]);
+            self.lever[side][k] = r.lever[side];
+            self.inv_moments[side][k] = r.inv_moments[side];
+        }
+        self.reduced_radius[k] = c.reduced_radius;
+        self.inv_reduced_mass[k] = c.inv_reduced_mass;
+        self.modulus[k] = c.modulus;
+        self.alpha[k] = c.alpha;
+        let s = &r.surface;
+        self.friction[k] = s.friction;
+        self.rolling_friction[k] = s.rolling_friction;
+        self.work[k] = s.work;
+        self.tangential_ratio[k] = s.tangential_ratio;
+        self.tangential_damping[k] = s.tangential_damping;
+        self.jkr_c[k] = s.jkr.c;
+        self.jkr_b[k] = s.jkr.b;
+        let state = if r.continuing { *state } else { ContactState::default() };
+        self.spring.set(k, state.spring);
+        self.rolling.set(k, state.rolling);
+        self.root[k] = state.contact_root;
+    }
+
+    /// The results of contact `k`.
+    #[inline(always)]
+    pub fn outcome(&self, k: usize) -> Outcome {
+        Outcome {
+            force: self.force.get(k),
+            torque: [self.torque[0].get(k), self.torque[1].get(k)],
+            approach: self.approach[k],
+            stiffness: self.stiffness[k],
+            sqrt_overlap: self.sqrt_overlap[k],
+            normal_stiffness: self.normal_stiffness[k],
+        }
+    }
+
+    /// Writes contact `k`'s springs (and JKR root) into its `state`.
+    #[inline(always)]
+    pub fn store_state(&self, k: usize, laws: &Laws, state: &mut ContactState) {
+        state.spring = self.spring.get(k);
+        state.rolling = self.rolling.get(k);
+        if laws.adhesion == AdhesionLaw::Jkr {
+            state.contact_root = self.root[k];
+        }
+    }
+
+    /// Runs the laws on every lane; `dt` (s) advances the springs.
+    pub fn compute<D: NormalDamping>(&mut self, laws: &Laws, dt: f64, wide: bool) {
+        // JKR's contact radius: Newton, a loop of its own length per contact.
+        if laws.adhesion == AdhesionLaw::Jkr {
+            for k in 0..self.len {
+                let inv_radius = 1.0 / self.reduced_radius[k];
+                self.root[k] = adhesion::root_of_radius(self.overlap[k], inv_radius, self.jkr_c[k], self.root[k]);
+            }
+        }
+        #[cfg(target_arch = "x86_64")]
+        if wide {
+            // SAFETY: `wide` is set only where the CPU has AVX2.
+            unsafe { self.laws_avx2::<D>(laws, dt) };
+            return;
+        }
+        let _ = wide;
+        self.laws::<D>(laws, dt);
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn laws_avx2<D: NormalDamping>(&mut self, laws: &Laws, dt: f64) {
+        self.laws::<D>(laws, dt);
+    }
+
+    /// The laws, each over all lanes.
+    #[inline(always)]
+    fn laws<D: NormalDamping>(&mut self, laws: &Laws, dt: f64) {
+        match laws.adhesion {
+            AdhesionLaw::Off => self.normal::<D, 0>(),
+            AdhesionLaw::Dmt => self.normal::<D, 1>(),
+            AdhesionLaw::Jkr => self.normal::<D, 2>(),
+        }
+        if laws.tangential == TangentialLaw::Mindlin {
+            self.tangential::<D>(dt);
+        }
+        match laws.rolling {
+            RollingLaw::Off => {}
+            RollingLaw::ConstantTorque => self.rolling::<false>(laws.rolling_damping, dt),
+            RollingLaw::Epsd => self.rolling::<true>(laws.rolling_damping, dt),
+        }
+    }
+
+    /// The normal force with adhesion (`ADHESION` 0: none, 1: DMT, 2: JKR)
+    /// and damping, and the adhesion-corrected load of the friction limits.
+    #[inline(always)]
+    fn normal<D: NormalDamping, const ADHESION: u8>(&mut self) {
+        for k in 0..BATCH {
+            let (h, radius, modulus) = (self.overlap[k], self.reduced_radius[k], self.modulus[k]);
+            let sqrt_r = radius.sqrt();
+            let stiffness = modulus * sqrt_r;
+            let sqrt_h = h.max(0.0).sqrt();
+            let (elastic, contact_radius, pull_off) = match ADHESION {
+                0 => (normal::force(stiffness, h, sqrt_h), sqrt_r * sqrt_h, 0.0),
+                1 => {
+                    let pull = adhesion::dmt_pull_off(self.work[k], radius);
+                    (normal::force(stiffness, h, sqrt_h) - pull, sqrt_r * sqrt_h, pull)
+                }
+                _ => {
+                    let root = self.root[k];
+                    let force = adhesion::force_of_root(root, modulus, 1.0 / radius, self.jkr_b[k]);
+                    (force, root * root, adhesion::jkr_pull_off(self.work[k], radius))
+                }
+            };
+            let unit = self.unit.get(k);
+            let approach = -self.velocity.get(k).dot(&unit);
+            // The normal dashpot coefficient, N s/m (zero without damping).
+            let dashpot = if D::ACTIVE {
+                let c = D::coefficient(self.alpha[k], stiffness, 1.0 / self.inv_reduced_mass[k], sqrt_h);
+                if h > 0.0 { c } else { 0.0 }
+            } else {
+                0.0
+            };
+            let mut normal_force = elastic + dashpot * approach;
+            let load = if ADHESION == 0 {
+                normal_force = normal_force.max(0.0);
+                normal_force
+            } else {
+                (elastic + 2.0 * pull_off).abs()
+            };
+            self.force.set(k, unit * normal_force);
+            self.torque[0].set(k, Vec3::zeros());
+            self.torque[1].set(k, Vec3::zeros());
+            self.approach[k] = approach;
+            self.stiffness[k] = stiffness;
+            self.sqrt_overlap[k] = sqrt_h;
+            self.normal_stiffness[k] = 1.5 * modulus * contact_radius;
+            self.dashpot[k] = dashpot;
+            self.load[k] = load;
+        }
+    }
+
+    /// The tangential spring with Coulomb slip, and its torques.
+    #[inline(always)]
+    fn tangential<D: NormalDamping>(&mut self, dt: f64) {
+        for k in 0..BATCH {
+            let n = self.unit.get(k);
+            let lever = [self.lever[0][k], self.lever[1][k]];
+            let stiffness = self.tangential_ratio[k] * self.normal_stiffness[k];
+            // Tsuji's tangential dashpot alpha sqrt(m* k_t): the normal one
+            // scaled by sqrt(k_t / (K sqrt(h))).
+            let damping = self.dashpot[k] * self.tangential_damping[k];
+            let at_contact = |v: Vec3, spin: [Vec3; 2]| {
+                let v = v - (spin[0] * lever[0] + spin[1] * lever[1]).cross(&n);
+                v - n * n.dot(&v)
+            };
+            let slip = at_contact(self.drift.get(k), [self.spin[0].get(k), self.spin[1].get(k)]);
+            let damped = if D::ACTIVE {
+                at_contact(self.velocity.get(k), [self.spin_predicted[0].get(k), self.spin_predicted[1].get(k)])
+            } else {
+                Vec3::zeros()
+            };
+            let law = SpringSlider { stiffness, damping, limit: self.friction[k] * self.load[k] };
+            let mut spring = self.spring.get(k);
+            let force = tangential::force(&mut spring, &n, &slip, &damped, dt, &law);
+            self.spring.set(k, spring);
+            self.force.set(k, self.force.get(k) + force);
+            let arm = n.cross(&force);
+            self.torque[0].set(k, -arm * lever[0]);
+            self.torque[1].set(k, -arm * lever[1]);
+        }
+    }
+
+    /// Rolling resistance (`EPSD` or constant torque; `eta` is EPSD's
+    /// dashpot ratio), added to the torques.
+    #[inline(always)]
+    fn rolling<const EPSD: bool>(&mut self, eta: f64, dt: f64) {
+        for k in 0..BATCH {
+            let n = self.unit.get(k);
+            let (radius, mu_r) = (self.reduced_radius[k], self.rolling_friction[k]);
+            let rolling_velocity = rolling::rolling_part(&(self.spin[0].get(k) - self.spin[1].get(k)), &n);
+            let limit = mu_r * radius * self.load[k];
+            let resisting = if EPSD {
+                let stiffness = rolling::epsd_stiffness(self.normal_stiffness[k], mu_r, radius);
+                let inertia = 1.0 / (self.inv_moments[0][k] + self.inv_moments[1][k]);
+                let damping = 2.0 * eta * (inertia * stiffness).sqrt();
+                let relative = self.spin_predicted[0].get(k) - self.spin_predicted[1].get(k);
+                let damped = rolling::rolling_part(&relative, &n);
+                let law = SpringSlider { stiffness, damping, limit };
+                let mut spring = self.rolling.get(k);
+                let torque = rolling::epsd(&mut spring, &n, &rolling_velocity, &damped, dt, &law);
+                self.rolling.set(k, spring);
+                torque
+            } else {
+                rolling::constant_torque(&rolling_velocity, limit)
+            };
+            self.torque[0].set(k, self.torque[0].get(k) + resisting);
+            self.torque[1].set(k, self.torque[1].get(k) - resisting);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::contact::Surface;
+    use crate::contact::damping::Viscoelastic;
+
+    /// A batch of contacts in every regime the laws branch on (new and
+    /// continuing, sticking and sliding, springs to turn, adhesive pull).
+    fn batch(laws: &Laws) -> Batch {
+        let mut b = Batch::default();
+        let mut seed = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut next = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let mut vector = |scale: f64| Vec3::new(next(), next(), next()) * scale;
+        for k in 0..BATCH {
+            let unit = vector(1.0).normalize();
+            let radius = 5e-5 * (1.0 + vector(1.0).x);
+            let h = 1e-7 * vector(1.0).x.abs() * (k % 4) as f64;
+            let touch = Touch {
+                overlap: h,
+                unit,
+                relative_velocity: vector(1e-2),
+                reduced_radius: radius,
+                inv_reduced_mass: 1e9,
+                modulus: 1e7,
+                alpha: 0.3,
+                smaller_diameter: 4.0 * radius,
+            };
+            let mut surface = Surface::with_ratio(0.5, 0.1, 1e-4, 0.8);
+            surface.jkr = adhesion::Jkr { modulus: 1e7, reduced_radius: 1.0, work: 1e-4 }.constants();
+            let rough = Rough {
+                drift_velocity: vector(1e-2),
+                spin: [vector(10.0), vector(10.0)],
+                spin_predicted: [vector(10.0), vector(10.0)],
+                lever: [radius, radius],
+                inv_moments: [1e12, 1e12],
+                surface,
+                continuing: k % 3 != 0,
+            };
+            let state = ContactState {
+                spring: vector(1e-7 * (k % 5) as f64),
+                rolling: vector(1e-11 * (k % 3) as f64),
+                seen: 0,
+                contact_root: if laws.adhesion == AdhesionLaw::Jkr { 1e-3 } else { 0.0 },
+            };
+            b.push(&touch, &rough, &state);
+        }
+        b
+    }
+
+    /// The AVX2 lanes give the scalar numbers to the bit, for every law.
+    #[test]
+    fn wide_lanes_match_the_scalar_laws() {
+        if !crate::integrate::has_avx2() {
+            return;
+        }
+        for adhesion in [AdhesionLaw::Off, AdhesionLaw::Dmt, AdhesionLaw::Jkr] {
+            for rolling in [RollingLaw::Off, RollingLaw::ConstantTorque, RollingLaw::Epsd] {
+                let laws = Laws { tangential: TangentialLaw::Mindlin, rolling, adhesion, rolling_damping: 0.3 };
+                let (mut narrow, mut wide) = (batch(&laws), batch(&laws));
+                narrow.compute::<Viscoelastic>(&laws, 1e-7, false);
+                wide.compute::<Viscoelastic>(&laws, 1e-7, true);
+                let bits = |b: &Batch, k: usize| {
+                    let o = b.outcome(k);
+                    let vectors = [o.force, o.torque[0], o.torque[1], b.spring.get(k), b.rolling.get(k)];
+                    let scalars = [o.approach, o.stiffness, o.sqrt_overlap, o.normal_stiffness, b.root[k]];
+                    let all: Vec<f64> = vectors.iter().flat_map(|v| v.iter().copied()).chain(scalars).collect();
+                    assert!(all.iter().all(|x| x.is_finite()), "{adhesion:?} {rolling:?} lane {k}: {all:?}");
+                    all.into_iter().map(f64::to_bits).collect::<Vec<u64>>()
+                };
+                for k in 0..BATCH {
+                    assert_eq!(bits(&narrow, k), bits(&wide, k), "{adhesion:?} {rolling:?} lane {k}");
+                }
+            }
+        }
+    }
+}
