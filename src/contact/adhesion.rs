@@ -38,30 +38,48 @@ pub struct JkrConstants {
 }
 
 /// sqrt(a) (m^1/2) at overlap `h` (m) with 1 / R* = `inv_radius` (1/m) and
-/// `c` of [`JkrConstants`]: Newton on s^4 / R - c s - h = 0 from `guess`
-/// (a nearby root such as the last step's; 0: none) if it lies on the
-/// stable branch, else from a start above the root. The function is convex,
-/// so from above the iterates fall monotonically onto the root, and from
-/// below the first overshoots above it. Quadratic convergence: a step below
-/// 1e-8 of s leaves an error near 1e-16.
+/// `c` of [`JkrConstants`]: Newton on s^4 / R - c s - h = 0 from
+/// [`newton_start`]`(guess)`, by [`newton_step`] until it converges.
 #[inline(always)]
 pub fn root_of_radius(h: f64, inv_radius: f64, c: f64, guess: f64) -> f64 {
-    let mut s = if guess > 0.0 && 4.0 * guess * guess * guess * inv_radius > c {
-        guess
-    } else {
-        (2.0 * h.abs() / inv_radius).sqrt().sqrt() + (2.0 * c / inv_radius).cbrt()
-    };
-    for _ in 0..60 {
-        let s3 = s * s * s;
-        let f = s3 * s * inv_radius - c * s - h;
-        let slope = 4.0 * s3 * inv_radius - c;
-        let step = f / slope;
-        s -= step;
-        if step.abs() <= 1e-8 * s || step.is_nan() {
+    let mut s = newton_start(h, inv_radius, c, guess);
+    for _ in 0..NEWTON_ITERATIONS {
+        let converged;
+        (s, converged) = newton_step(s, h, inv_radius, c);
+        if converged {
             break;
         }
     }
     s
+}
+
+/// Most Newton steps [`root_of_radius`] takes.
+pub const NEWTON_ITERATIONS: usize = 60;
+
+/// The Newton start for [`root_of_radius`]: `guess` (a nearby root such as
+/// the last step's; 0: none) if it lies on the stable branch, else a start
+/// above the root. The function is convex, so from above the iterates fall
+/// monotonically onto the root, and from below the first overshoots above it.
+#[inline(always)]
+pub fn newton_start(h: f64, inv_radius: f64, c: f64, guess: f64) -> f64 {
+    if guess > 0.0 && 4.0 * guess * guess * guess * inv_radius > c {
+        guess
+    } else {
+        (2.0 * h.abs() / inv_radius).sqrt().sqrt() + (2.0 * c / inv_radius).cbrt()
+    }
+}
+
+/// One Newton step from `s` for [`root_of_radius`]: the next iterate and
+/// whether it has converged. Quadratic convergence: a step below 1e-8 of s
+/// leaves an error near 1e-16.
+#[inline(always)]
+pub fn newton_step(s: f64, h: f64, inv_radius: f64, c: f64) -> (f64, bool) {
+    let s3 = s * s * s;
+    let f = s3 * s * inv_radius - c * s - h;
+    let slope = 4.0 * s3 * inv_radius - c;
+    let step = f / slope;
+    let next = s - step;
+    (next, step.abs() <= 1e-8 * next || step.is_nan())
 }
 
 /// JKR force (N, positive = repulsive) from s = sqrt(a): E s^6 / R* - b s^3.

@@ -218,12 +218,8 @@ impl Batch {
 
     /// Runs the laws on every lane; `dt` (s) advances the springs.
     pub fn compute<D: NormalDamping>(&mut self, laws: &Laws, dt: f64, wide: bool) {
-        // JKR's contact radius: Newton, a loop of its own length per contact.
         if laws.adhesion == AdhesionLaw::Jkr {
-            for k in 0..self.len {
-                let inv_radius = 1.0 / self.reduced_radius[k];
-                self.root[k] = adhesion::root_of_radius(self.overlap[k], inv_radius, self.jkr_c[k], self.root[k]);
-            }
+            self.jkr_starts();
         }
         #[cfg(target_arch = "x86_64")]
         if wide {
@@ -241,9 +237,43 @@ impl Batch {
         self.laws::<D>(laws, dt);
     }
 
+    /// JKR: the Newton start of every contact without a usable last root
+    /// ([`adhesion::newton_start`]; a cube root, so not in the lanes).
+    fn jkr_starts(&mut self) {
+        for k in 0..self.len {
+            let inv_radius = 1.0 / self.reduced_radius[k];
+            self.root[k] = adhesion::newton_start(self.overlap[k], inv_radius, self.jkr_c[k], self.root[k]);
+        }
+    }
+
+    /// JKR: Newton on every lane from its start until each has converged
+    /// ([`adhesion::newton_step`]), a lane at a time keeping its root once
+    /// converged, so each root is the one-contact-at-a-time iteration's.
+    #[inline(always)]
+    fn jkr_roots(&mut self) {
+        let mut done = [false; BATCH];
+        for d in &mut done[self.len..] {
+            *d = true;
+        }
+        for _ in 0..adhesion::NEWTON_ITERATIONS {
+            for (k, done) in done.iter_mut().enumerate() {
+                let inv_radius = 1.0 / self.reduced_radius[k];
+                let (next, converged) = adhesion::newton_step(self.root[k], self.overlap[k], inv_radius, self.jkr_c[k]);
+                self.root[k] = if *done { self.root[k] } else { next };
+                *done |= converged;
+            }
+            if done.iter().all(|&d| d) {
+                break;
+            }
+        }
+    }
+
     /// The laws, each over all lanes.
     #[inline(always)]
     fn laws<D: NormalDamping>(&mut self, laws: &Laws, dt: f64) {
+        if laws.adhesion == AdhesionLaw::Jkr {
+            self.jkr_roots();
+        }
         match laws.adhesion {
             AdhesionLaw::Off => self.normal::<D, 0>(),
             AdhesionLaw::Dmt => self.normal::<D, 1>(),
