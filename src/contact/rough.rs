@@ -93,6 +93,8 @@ pub struct Batch {
     /// JKR: sqrt of the contact radius, m^1/2: the Newton start on entry
     /// (zero for none), the root after.
     root: Lanes,
+    /// JKR: 1 / R*, 1/m.
+    inv_radius: Lanes,
     // Results and the normal law's intermediates.
     force: Lanes3,
     torque: [Lanes3; 2],
@@ -131,6 +133,7 @@ impl Default for Batch {
             spring: zero3,
             rolling: zero3,
             root: zero,
+            inv_radius: zero,
             force: zero3,
             torque: [zero3; 2],
             approach: zero,
@@ -237,12 +240,15 @@ impl Batch {
         self.laws::<D>(laws, dt);
     }
 
-    /// JKR: the Newton start of every contact without a usable last root
-    /// ([`adhesion::newton_start`]; a cube root, so not in the lanes).
+    /// JKR: 1 / R* of every lane, and the Newton start of every contact
+    /// without a usable last root ([`adhesion::newton_start`]; a cube root,
+    /// so not in the lanes).
     fn jkr_starts(&mut self) {
+        for k in 0..BATCH {
+            self.inv_radius[k] = 1.0 / self.reduced_radius[k];
+        }
         for k in 0..self.len {
-            let inv_radius = 1.0 / self.reduced_radius[k];
-            self.root[k] = adhesion::newton_start(self.overlap[k], inv_radius, self.jkr_c[k], self.root[k]);
+            self.root[k] = adhesion::newton_start(self.overlap[k], self.inv_radius[k], self.jkr_c[k], self.root[k]);
         }
     }
 
@@ -257,8 +263,8 @@ impl Batch {
         }
         for _ in 0..adhesion::NEWTON_ITERATIONS {
             for (k, done) in done.iter_mut().enumerate() {
-                let inv_radius = 1.0 / self.reduced_radius[k];
-                let (next, converged) = adhesion::newton_step(self.root[k], self.overlap[k], inv_radius, self.jkr_c[k]);
+                let (h, inv_radius) = (self.overlap[k], self.inv_radius[k]);
+                let (next, converged) = adhesion::newton_step(self.root[k], h, inv_radius, self.jkr_c[k]);
                 self.root[k] = if *done { self.root[k] } else { next };
                 *done |= converged;
             }
@@ -306,7 +312,7 @@ impl Batch {
                 }
                 _ => {
                     let root = self.root[k];
-                    let force = adhesion::force_of_root(root, modulus, 1.0 / radius, self.jkr_b[k]);
+                    let force = adhesion::force_of_root(root, modulus, self.inv_radius[k], self.jkr_b[k]);
                     (force, root * root, adhesion::jkr_pull_off(self.work[k], radius))
                 }
             };
