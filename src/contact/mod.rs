@@ -1261,36 +1261,38 @@ fn forces<D: NormalDamping, const TRACK_GAPS: bool, const FULL: bool>(
     // dt^2 / 12 = half^2 / 3: the rest velocity is -g dt^2 / (12 tau).
     let rest_factor = step.half_step * step.half_step / 3.0;
     let kick = step.half_step;
+    // Once per particle rather than at each of its contacts (a dense bed
+    // has three or more per particle), in one pass when both are needed.
+    let rest = |k: usize| rest_factor / relaxation_time[k];
+    let predicted_of =
+        |k: usize, rest: f64| velocity[k] + force[k] * (inv_mass[k] * kick) + step.gravity[material[k] as usize] * rest;
+    let motion_of = |k: usize, rest: f64| Motion {
+        drift: velocity[k] - step.gravity[material[k] as usize] * (kick - rest),
+        spin_predicted: angular_velocity[k] + torque[k] * (inv_inertia[k] * kick),
+    };
     if D::ACTIVE {
-        // Once per particle rather than at each of its contacts (a dense
-        // bed has three or more per particle).
-        let one = |k: usize| {
-            let rest = rest_factor / relaxation_time[k];
-            velocity[k] + force[k] * (inv_mass[k] * kick) + step.gravity[material[k] as usize] * rest
-        };
         predicted.resize(velocity.len(), Vec3::zeros());
-        if step.parallel {
-            predicted.par_iter_mut().enumerate().for_each(|(k, u)| *u = one(k));
-        } else {
-            predicted.iter_mut().enumerate().for_each(|(k, u)| *u = one(k));
-        }
     }
     if FULL {
-        let one = |k: usize| {
-            let g = step.gravity[material[k] as usize];
-            let rest = rest_factor / relaxation_time[k];
-            let v = velocity[k];
-            Motion {
-                drift: v - g * (kick - rest),
-                spin_predicted: angular_velocity[k] + torque[k] * (inv_inertia[k] * kick),
-            }
-        };
         motion.resize(velocity.len(), Motion::default());
-        if step.parallel {
-            motion.par_iter_mut().enumerate().for_each(|(k, m)| *m = one(k));
-        } else {
-            motion.iter_mut().enumerate().for_each(|(k, m)| *m = one(k));
+    }
+    match (D::ACTIVE, FULL, step.parallel) {
+        (true, true, parallel) => {
+            let one = |(k, (u, m)): (usize, (&mut Vec3, &mut Motion))| {
+                let rest = rest(k);
+                (*u, *m) = (predicted_of(k, rest), motion_of(k, rest));
+            };
+            if parallel {
+                predicted.par_iter_mut().zip(motion.par_iter_mut()).enumerate().for_each(one);
+            } else {
+                predicted.iter_mut().zip(motion.iter_mut()).enumerate().for_each(one);
+            }
         }
+        (true, false, true) => predicted.par_iter_mut().enumerate().for_each(|(k, u)| *u = predicted_of(k, rest(k))),
+        (true, false, false) => predicted.iter_mut().enumerate().for_each(|(k, u)| *u = predicted_of(k, rest(k))),
+        (false, true, true) => motion.par_iter_mut().enumerate().for_each(|(k, m)| *m = motion_of(k, rest(k))),
+        (false, true, false) => motion.iter_mut().enumerate().for_each(|(k, m)| *m = motion_of(k, rest(k))),
+        (false, false, _) => {}
     }
     let run = Loop {
         table,
