@@ -35,22 +35,48 @@ pub fn constant_torque(rolling: &Vec3, limit: f64) -> Vec3 {
 /// size, advanced by -k_r times the rolling angle over `dt` (s), capped at
 /// the full torque. `law` holds k_r (N m/rad), C_r (N m s/rad, against the
 /// rolling velocity `damped`, rad/s) and mu_r R* |F_n0| (N m).
-///
-/// Selects rather than branches, as in [`super::tangential::force`].
 #[inline(always)]
 pub fn epsd(spring: &mut Vec3, unit: &Vec3, rolling: &Vec3, damped: &Vec3, dt: f64, law: &SpringSlider) -> Vec3 {
-    let SpringSlider { stiffness, damping, limit } = *law;
+    let (m, torque) = epsd_elastic(spring, unit, rolling, damped, dt, law);
+    let (m, torque) = if epsd_capped(&m, law) { epsd_cap(&m, law) } else { (m, torque) };
+    *spring = m;
+    torque
+}
+
+/// The first part of [`epsd`]: the spring turned and advanced, and the
+/// torque (spring and dashpot) while it is below the cap. Branch-free, so
+/// that a batch of contacts runs it in SIMD lanes.
+#[inline(always)]
+pub fn epsd_elastic(
+    spring: &Vec3,
+    unit: &Vec3,
+    rolling: &Vec3,
+    damped: &Vec3,
+    dt: f64,
+    law: &SpringSlider,
+) -> (Vec3, Vec3) {
     let size2 = spring.norm_squared();
-    let projected = *spring - unit * unit.dot(spring);
+    let projected = spring - unit * unit.dot(spring);
     let turned2 = projected.norm_squared();
     let turn = (turned2 > 0.0) & (turned2 != size2);
     let turned = projected * (size2 / turned2).sqrt();
-    let m = if turn { turned } else { projected } - rolling * (stiffness * dt);
+    let m = if turn { turned } else { projected } - rolling * (law.stiffness * dt);
+    (m, m - damped * law.damping)
+}
+
+/// Whether the advanced spring `m` (N m) has reached the full torque.
+#[inline(always)]
+pub fn epsd_capped(m: &Vec3, law: &SpringSlider) -> bool {
+    m.norm_squared() >= law.limit * law.limit
+}
+
+/// The second part of [`epsd`], for a spring at the cap: the spring and the
+/// torque, both the spring `m` cut to the full torque (the dashpot is off).
+#[inline(always)]
+pub fn epsd_cap(m: &Vec3, law: &SpringSlider) -> (Vec3, Vec3) {
     let magnitude2 = m.norm_squared();
-    let scale = if magnitude2 > 0.0 { limit / magnitude2.sqrt() } else { 0.0 };
-    let capped = magnitude2 >= limit * limit;
-    *spring = if capped { m * scale } else { m };
-    if capped { *spring } else { m - damped * damping }
+    let capped = m * if magnitude2 > 0.0 { law.limit / magnitude2.sqrt() } else { 0.0 };
+    (capped, capped)
 }
 
 /// The EPSD rolling stiffness 2.25 k_n mu_r^2 R*^2 (N m/rad) for normal

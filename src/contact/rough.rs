@@ -104,6 +104,12 @@ pub struct Batch {
     normal_stiffness: Lanes,
     dashpot: Lanes,
     load: Lanes,
+    /// The tangential force, N, and the rolling torque, N m, of each lane.
+    tangential: Lanes3,
+    resisting: Lanes3,
+    /// Whether the lane's contact slides (in the tangential law), or its
+    /// rolling spring is at the cap (in the EPSD law).
+    slides: [bool; BATCH],
 }
 
 impl Default for Batch {
@@ -142,6 +148,9 @@ impl Default for Batch {
             normal_stiffness: zero,
             dashpot: zero,
             load: zero,
+            tangential: zero3,
+            resisting: zero3,
+            slides: [false; BATCH],
         }
     }
 }
@@ -365,13 +374,28 @@ impl Batch {
                 Vec3::zeros()
             };
             let law = SpringSlider { stiffness, damping, limit: self.friction[k] * self.load[k] };
-            let mut spring = self.spring.get(k);
-            let force = tangential::force(&mut spring, &n, &slip, &damped, dt, &law);
+            let (spring, force) = tangential::stick(&self.spring.get(k), &n, &slip, &damped, dt, &law);
             self.spring.set(k, spring);
+            self.tangential.set(k, force);
+            self.slides[k] = tangential::slides(&force, &law);
+        }
+        // Few contacts slide at a time: the limit's square root and
+        // divisions are taken for those alone.
+        for k in 0..self.len {
+            if self.slides[k] {
+                let stiffness = self.tangential_ratio[k] * self.normal_stiffness[k];
+                let law = SpringSlider { stiffness, damping: 0.0, limit: self.friction[k] * self.load[k] };
+                let (spring, force) = tangential::slide(&self.tangential.get(k), &law);
+                self.spring.set(k, spring);
+                self.tangential.set(k, force);
+            }
+        }
+        for k in 0..BATCH {
+            let (n, force) = (self.unit.get(k), self.tangential.get(k));
             self.force.set(k, self.force.get(k) + force);
             let arm = n.cross(&force);
-            self.torque[0].set(k, -arm * lever[0]);
-            self.torque[1].set(k, -arm * lever[1]);
+            self.torque[0].set(k, -arm * self.lever[0][k]);
+            self.torque[1].set(k, -arm * self.lever[1][k]);
         }
     }
 
@@ -383,7 +407,7 @@ impl Batch {
             let n = self.unit.get(k);
             let (radius, mu_r) = (self.reduced_radius[k], self.rolling_friction[k]);
             let rolling_velocity = rolling::rolling_part(&(self.spin[0].get(k) - self.spin[1].get(k)), &n);
-            let limit = mu_r * radius * self.load[k];
+            let limit = self.rolling_limit(k);
             let resisting = if EPSD {
                 let stiffness = rolling::epsd_stiffness(self.normal_stiffness[k], mu_r, radius);
                 let inertia = 1.0 / (self.inv_moments[0][k] + self.inv_moments[1][k]);
@@ -391,16 +415,38 @@ impl Batch {
                 let relative = self.spin_predicted[0].get(k) - self.spin_predicted[1].get(k);
                 let damped = rolling::rolling_part(&relative, &n);
                 let law = SpringSlider { stiffness, damping, limit };
-                let mut spring = self.rolling.get(k);
-                let torque = rolling::epsd(&mut spring, &n, &rolling_velocity, &damped, dt, &law);
+                let (spring, torque) =
+                    rolling::epsd_elastic(&self.rolling.get(k), &n, &rolling_velocity, &damped, dt, &law);
                 self.rolling.set(k, spring);
+                self.slides[k] = rolling::epsd_capped(&spring, &law);
                 torque
             } else {
                 rolling::constant_torque(&rolling_velocity, limit)
             };
+            self.resisting.set(k, resisting);
+        }
+        if EPSD {
+            // Few springs are at the cap at a time (as with sliding above).
+            for k in 0..self.len {
+                if self.slides[k] {
+                    let law = SpringSlider { stiffness: 0.0, damping: 0.0, limit: self.rolling_limit(k) };
+                    let (spring, torque) = rolling::epsd_cap(&self.rolling.get(k), &law);
+                    self.rolling.set(k, spring);
+                    self.resisting.set(k, torque);
+                }
+            }
+        }
+        for k in 0..BATCH {
+            let resisting = self.resisting.get(k);
             self.torque[0].set(k, self.torque[0].get(k) + resisting);
             self.torque[1].set(k, self.torque[1].get(k) - resisting);
         }
+    }
+
+    /// The rolling limit mu_r R* |F_n0| of lane `k`, N m.
+    #[inline(always)]
+    fn rolling_limit(&self, k: usize) -> f64 {
+        self.rolling_friction[k] * self.reduced_radius[k] * self.load[k]
     }
 }
 

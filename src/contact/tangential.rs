@@ -24,29 +24,46 @@ pub fn stiffness_ratio(nu: f64) -> f64 {
 /// (s), and shortened to the Coulomb limit when the contact slides.
 /// `law` holds k_t (N/m), eta_t (N s/m, against the tangential velocity
 /// `damped`, m/s, while the contact sticks) and mu_s |F_n0| (N).
-///
-/// Written with selects rather than branches, so that a batch of contacts
-/// runs it in SIMD lanes: both outcomes are formed and one is kept.
 #[inline(always)]
 pub fn force(spring: &mut Vec3, unit: &Vec3, slip: &Vec3, damped: &Vec3, dt: f64, law: &SpringSlider) -> Vec3 {
-    let SpringSlider { stiffness, damping, limit } = *law;
+    let (s, f) = stick(spring, unit, slip, damped, dt, law);
+    let (s, f) = if slides(&f, law) { slide(&f, law) } else { (s, f) };
+    *spring = s;
+    f
+}
+
+/// The first part of [`force`]: the spring turned and advanced, and the
+/// force as if the contact sticks. Branch-free, so that a batch of contacts
+/// runs it in SIMD lanes.
+#[inline(always)]
+pub fn stick(spring: &Vec3, unit: &Vec3, slip: &Vec3, damped: &Vec3, dt: f64, law: &SpringSlider) -> (Vec3, Vec3) {
     let length2 = spring.norm_squared();
-    let projected = *spring - unit * unit.dot(spring);
+    let projected = spring - unit * unit.dot(spring);
     let turned2 = projected.norm_squared();
     let turn = (turned2 > 0.0) & (turned2 != length2);
     let turned = projected * (length2 / turned2).sqrt();
     let s = if turn { turned } else { projected } + slip * dt;
-    let sticking = -(s * stiffness) - damped * damping;
-    let magnitude2 = sticking.norm_squared();
-    // Sliding: the spring carries the slider's force and the dashpot
-    // idles, so the spring never points against the slip (were it to
-    // keep -(f + damping) / k, a stiffening contact would turn the
-    // dashpot's share into a force along the slip).
-    let sliding = sticking * (limit / magnitude2.sqrt());
-    let slid = if stiffness > 0.0 { -sliding / stiffness } else { Vec3::zeros() };
-    let slides = magnitude2 > limit * limit;
-    *spring = if slides { slid } else { s };
-    if slides { sliding } else { sticking }
+    (s, -(s * law.stiffness) - damped * law.damping)
+}
+
+/// Whether the sticking force `f` (N) exceeds the Coulomb limit.
+#[inline(always)]
+pub fn slides(f: &Vec3, law: &SpringSlider) -> bool {
+    f.norm_squared() > law.limit * law.limit
+}
+
+/// The second part of [`force`], for a contact that slides: the spring and
+/// force from the sticking force `f` (N) cut to the limit.
+///
+/// The spring carries the slider's force and the dashpot idles, so the
+/// spring never points against the slip (were it to keep -(f + damping) / k,
+/// a stiffening contact would turn the dashpot's share into a force along
+/// the slip).
+#[inline(always)]
+pub fn slide(f: &Vec3, law: &SpringSlider) -> (Vec3, Vec3) {
+    let sliding = f * (law.limit / f.norm_squared().sqrt());
+    let spring = if law.stiffness > 0.0 { -sliding / law.stiffness } else { Vec3::zeros() };
+    (spring, sliding)
 }
 
 #[cfg(test)]
