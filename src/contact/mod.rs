@@ -931,7 +931,7 @@ impl Loop<'_> {
     /// contact: gathered into the batch if it holds (computed when the batch
     /// is full), else timed as a gap.
     #[allow(clippy::too_many_arguments)]
-    #[inline(never)]
+    #[inline(always)]
     fn rough_pair<D: NormalDamping, const TRACK_GAPS: bool>(
         &self,
         span: &mut Span<'_>,
