@@ -89,16 +89,27 @@ impl PairTable {
         let mats = &case.file.material;
         let n = mats.len();
         let restitution: Vec<f64> = mats.iter().map(|m| m.restitution.unwrap_or(1.0)).collect();
+        // The calibration integrates an impact (~0.6 s), and like materials
+        // and their walls share a restitution: one per distinct value.
+        let mut calibrated: Vec<(f64, f64)> = Vec::new();
+        let mut alpha_for = |e: f64| match calibrated.iter().find(|c| c.0 == e) {
+            Some(&(_, alpha)) => alpha,
+            None => {
+                let alpha = damping::alpha_for_restitution(e);
+                calibrated.push((e, alpha));
+                alpha
+            }
+        };
         let mut modulus = vec![0.0; n * n];
         let mut alpha = vec![0.0; n * n];
         for a in 0..n {
             for b in 0..n {
                 let (ea, eb) = (mats[a].modulus, mats[b].modulus);
                 modulus[a * n + b] = 2.0 * ea * eb / (ea + eb);
-                alpha[a * n + b] = damping::alpha_for_restitution((restitution[a] * restitution[b]).sqrt());
+                alpha[a * n + b] = alpha_for((restitution[a] * restitution[b]).sqrt());
             }
         }
-        let wall_alpha = restitution.iter().map(|&e| damping::alpha_for_restitution(e)).collect();
+        let wall_alpha = restitution.iter().map(|&e| alpha_for(e)).collect();
         // Mixing rules: geometric means of the coefficients (as LAMMPS's
         // granular pair style mixes them), Mindlin's ratio of the mean
         // Poisson ratio; a wall takes the material's own values.
