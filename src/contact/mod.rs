@@ -6,8 +6,10 @@
 //! control needs contact statistics, and over whether any law with history
 //! (tangential, rolling, adhesion) is on; the [`ContactModel`] picks the
 //! instance once per step. A case without those laws runs the loop of the
-//! paper's model, which stores no contact history and no rotation; within
-//! the full loop a law that is off is a branch never taken.
+//! paper's model, which stores no contact history and no rotation. The full
+//! loop gathers its touching contacts into batches (`rough`) and runs each
+//! law that is on over a batch in a loop of its own; a law that is off has
+//! no loop.
 
 pub mod adhesion;
 pub mod damping;
