@@ -348,14 +348,6 @@ impl ContactModel {
         }
     }
 
-    /// The same model restricted to scalar code (`false`), or allowed AVX2
-    /// for the full loop's laws where the CPU has it (`true`, the default):
-    /// the two give the same numbers to the bit.
-    pub fn with_vector_kernels(mut self, allowed: bool) -> Self {
-        self.wide = allowed && crate::integrate::has_avx2();
-        self
-    }
-
     /// Whether contacts exert torques, so the particles must rotate.
     pub fn rotates(&self) -> bool {
         self.laws.any()
