@@ -228,14 +228,15 @@ impl Batch {
         }
     }
 
-    /// Runs the laws on every lane; `dt` (s) advances the springs.
+    /// Runs the laws on every lane; `dt` (s) advances the springs; `wide`
+    /// allows the AVX2 lanes where the CPU has them.
     pub fn compute<D: NormalDamping>(&mut self, laws: &Laws, dt: f64, wide: bool) {
         if laws.adhesion == AdhesionLaw::Jkr {
             self.jkr_starts();
         }
         #[cfg(target_arch = "x86_64")]
-        if wide {
-            // SAFETY: `wide` is set only where the CPU has AVX2.
+        if wide && crate::integrate::has_avx2() {
+            // SAFETY: the CPU has AVX2 (checked just above; the detection is cached).
             unsafe { self.laws_avx2::<D>(laws, dt) };
             return;
         }
