@@ -1000,19 +1000,19 @@ impl Loop<'_> {
         batch.compute::<D>(laws, 2.0 * self.step.half_step, self.step.wide);
         for (k, t) in pending.targets[..batch.len()].iter().enumerate() {
             let out = batch.outcome(k);
-            let h = pending.overlap[k];
+            let (h, inv_reduced_mass) = batch.overlap_and_inv_mass(k);
             let seen = Measured {
                 overlap: h,
                 stiffness: out.stiffness,
                 sqrt_overlap: out.sqrt_overlap,
                 approach: out.approach,
-                inv_reduced_mass: pending.inv_reduced_mass[k],
+                inv_reduced_mass,
                 smaller_diameter: pending.smaller_diameter[k],
             };
             let sides = if matches!(t.other, Other::Pair(_)) { 2 } else { 1 };
             record::<TRACK_GAPS>(&seen, sides, t.i, stats);
             if TRACK_GAPS && laws.adhesion == AdhesionLaw::Jkr {
-                let linear = normal::linear_measure(out.normal_stiffness, pending.inv_reduced_mass[k]);
+                let linear = normal::linear_measure(out.normal_stiffness, inv_reduced_mass);
                 stats.impact_measure = stats.impact_measure.max(linear);
             }
             let state = match t.other {
@@ -1187,8 +1187,6 @@ enum Other {
 struct Pending {
     batch: Batch,
     targets: [Target; BATCH],
-    overlap: [f64; BATCH],
-    inv_reduced_mass: [f64; BATCH],
     smaller_diameter: [f64; BATCH],
 }
 
@@ -1197,8 +1195,6 @@ impl Pending {
     fn push(&mut self, c: &Touch, r: &Rough, state: &ContactState, target: Target) {
         let k = self.batch.len();
         self.targets[k] = target;
-        self.overlap[k] = c.overlap;
-        self.inv_reduced_mass[k] = c.inv_reduced_mass;
         self.smaller_diameter[k] = c.smaller_diameter;
         self.batch.push(c, r, state);
     }

@@ -205,6 +205,12 @@ impl Batch {
         self.root[k] = state.contact_root;
     }
 
+    /// Overlap (m) and 1 / m* (1/kg) of contact `k`, as gathered.
+    #[inline(always)]
+    pub fn overlap_and_inv_mass(&self, k: usize) -> (f64, f64) {
+        (self.overlap[k], self.inv_reduced_mass[k])
+    }
+
     /// The results of contact `k`.
     #[inline(always)]
     pub fn outcome(&self, k: usize) -> Outcome {
