@@ -1232,6 +1232,45 @@ impl Owner {
     }
 }
 
+/// What the per-particle pass before the force loop reads: the state of
+/// every particle, each slice cut to the particle count (the rotational
+/// ones to zero when the laws do not turn the particles).
+struct Kinematics<'a> {
+    velocity: &'a [Vec3],
+    force: &'a [Vec3],
+    inv_mass: &'a [f64],
+    material: &'a [u16],
+    relaxation_time: &'a [f64],
+    spin: &'a [Vec3],
+    torque: &'a [Vec3],
+    inv_inertia: &'a [f64],
+    /// Effective gravity per material, m/s^2.
+    gravity: &'a [Vec3],
+    /// Half the step, s.
+    kick: f64,
+    /// dt^2 / 12, s^2.
+    rest_factor: f64,
+}
+
+impl Kinematics<'_> {
+    /// Fills slot `k`'s velocity as the dashpots see it and its
+    /// [`Motion`], where asked for.
+    #[inline(always)]
+    fn fill(&self, k: usize, predicted: Option<&mut Vec3>, motion: Option<&mut Motion>) {
+        let rest = self.rest_factor / self.relaxation_time[k];
+        let gravity = self.gravity[self.material[k] as usize];
+        if let Some(u) = predicted {
+            *u = self.velocity[k] + self.force[k] * (self.inv_mass[k] * self.kick) + gravity * rest;
+        }
+        if let Some(m) = motion {
+            *m = Motion {
+                drift: self.velocity[k] - gravity * (self.kick - rest),
+                spin_predicted: self.spin[k] + self.torque[k] * (self.inv_inertia[k] * self.kick),
+            };
+        }
+    }
+}
+
 fn forces<D: NormalDamping, const TRACK_GAPS: bool, const FULL: bool>(
     table: &PairTable,
     p: &mut Particles,
@@ -1259,42 +1298,52 @@ fn forces<D: NormalDamping, const TRACK_GAPS: bool, const FULL: bool>(
         ..
     } = p;
     let Out { force: out, torque: out_torque, pairs, predicted, motion } = out;
-    // dt^2 / 12 = half^2 / 3: the rest velocity is -g dt^2 / (12 tau).
-    let rest_factor = step.half_step * step.half_step / 3.0;
-    let kick = step.half_step;
+    let n = velocity.len();
+    let spinning = if FULL { n } else { 0 };
+    // Every slice cut to one length, so that indexing them by a slot needs
+    // no bounds checks: this pass streams every particle's state.
+    let kinematics = Kinematics {
+        velocity: &velocity[..n],
+        force: &force[..n],
+        inv_mass: &inv_mass[..n],
+        material: &material[..n],
+        relaxation_time: &relaxation_time[..n],
+        spin: &angular_velocity[..spinning],
+        torque: &torque[..spinning],
+        inv_inertia: &inv_inertia[..spinning],
+        gravity: step.gravity,
+        kick: step.half_step,
+        // dt^2 / 12 = half^2 / 3: the rest velocity is -g dt^2 / (12 tau).
+        rest_factor: step.half_step * step.half_step / 3.0,
+    };
     // Once per particle rather than at each of its contacts (a dense bed
     // has three or more per particle), in one pass when both are needed.
-    let rest = |k: usize| rest_factor / relaxation_time[k];
-    let predicted_of =
-        |k: usize, rest: f64| velocity[k] + force[k] * (inv_mass[k] * kick) + step.gravity[material[k] as usize] * rest;
-    let motion_of = |k: usize, rest: f64| Motion {
-        drift: velocity[k] - step.gravity[material[k] as usize] * (kick - rest),
-        spin_predicted: angular_velocity[k] + torque[k] * (inv_inertia[k] * kick),
-    };
     if D::ACTIVE {
-        predicted.resize(velocity.len(), Vec3::zeros());
+        predicted.resize(n, Vec3::zeros());
     }
     if FULL {
-        motion.resize(velocity.len(), Motion::default());
+        motion.resize(n, Motion::default());
     }
-    match (D::ACTIVE, FULL, step.parallel) {
-        (true, true, parallel) => {
-            let one = |(k, (u, m)): (usize, (&mut Vec3, &mut Motion))| {
-                let rest = rest(k);
-                (*u, *m) = (predicted_of(k, rest), motion_of(k, rest));
-            };
-            if parallel {
-                predicted.par_iter_mut().zip(motion.par_iter_mut()).enumerate().for_each(one);
-            } else {
-                predicted.iter_mut().zip(motion.iter_mut()).enumerate().for_each(one);
-            }
+    let (predicted, motion) = (&mut predicted[..if D::ACTIVE { n } else { 0 }], &mut motion[..spinning]);
+    let one = |k: usize, u: Option<&mut Vec3>, m: Option<&mut Motion>| kinematics.fill(k, u, m);
+    if step.parallel {
+        match (D::ACTIVE, FULL) {
+            (true, true) => predicted
+                .par_iter_mut()
+                .zip(motion.par_iter_mut())
+                .enumerate()
+                .for_each(|(k, (u, m))| one(k, Some(u), Some(m))),
+            (true, false) => predicted.par_iter_mut().enumerate().for_each(|(k, u)| one(k, Some(u), None)),
+            (false, true) => motion.par_iter_mut().enumerate().for_each(|(k, m)| one(k, None, Some(m))),
+            (false, false) => {}
         }
-        (true, false, true) => predicted.par_iter_mut().enumerate().for_each(|(k, u)| *u = predicted_of(k, rest(k))),
-        (true, false, false) => predicted.iter_mut().enumerate().for_each(|(k, u)| *u = predicted_of(k, rest(k))),
-        (false, true, true) => motion.par_iter_mut().enumerate().for_each(|(k, m)| *m = motion_of(k, rest(k))),
-        (false, true, false) => motion.iter_mut().enumerate().for_each(|(k, m)| *m = motion_of(k, rest(k))),
-        (false, false, _) => {}
+    } else {
+        for k in 0..n {
+            kinematics.fill(k, predicted.get_mut(k), motion.get_mut(k));
+        }
     }
+    let (velocity, inv_mass, material, angular_velocity, inv_inertia) =
+        (kinematics.velocity, kinematics.inv_mass, kinematics.material, kinematics.spin, kinematics.inv_inertia);
     let run = Loop {
         table,
         neighbors,

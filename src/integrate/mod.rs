@@ -278,19 +278,19 @@ impl Integrator {
     fn turn(&self, p: &mut Particles, dt: f64, owed: f64, drag: bool, parallel: bool) {
         let half = 0.5 * dt;
         let Particles { angular_velocity, torque, inv_inertia, fluid_spin, .. } = p;
-        let decay = &self.spin_decay;
-        let update = |k: usize, w: &mut Vec3| {
-            *w += torque[k] * (inv_inertia[k] * owed);
-            *w += torque[k] * (inv_inertia[k] * half);
-            if drag && inv_inertia[k] > 0.0 {
-                let spin = fluid_spin.get(k).copied().unwrap_or_else(Vec3::zeros);
-                *w = spin + (*w - spin) * decay[k];
-            }
-        };
+        // Cut to one length, so that indexing them by a slot needs no bounds
+        // checks (decoupled runs have no fluid spin: it is zero).
+        let n = angular_velocity.len();
+        let (torque, inv_inertia) = (&torque[..n], &inv_inertia[..n]);
+        let decay = &self.spin_decay[..if drag { n } else { 0 }];
+        let fluid_spin = &fluid_spin[..if fluid_spin.len() == n { n } else { 0 }];
+        let spin = Spin { torque, inv_inertia, decay, fluid_spin, owed, half };
         if parallel {
-            angular_velocity.par_iter_mut().enumerate().for_each(|(k, w)| update(k, w));
+            angular_velocity.par_iter_mut().enumerate().for_each(|(k, w)| spin.update(k, w, drag));
         } else {
-            angular_velocity.iter_mut().enumerate().for_each(|(k, w)| update(k, w));
+            for (k, w) in angular_velocity.iter_mut().enumerate() {
+                spin.update(k, w, drag);
+            }
         }
     }
 
@@ -323,6 +323,34 @@ impl Integrator {
             for (v, (f, w)) in velocity.iter_mut().zip(force.iter().zip(inv_mass.iter())) {
                 *v += f * (w * half);
             }
+        }
+    }
+}
+
+/// What [`Integrator::turn`] reads, each slice cut to the particle count
+/// (`decay` to zero without drag, `fluid_spin` to zero when decoupled).
+struct Spin<'a> {
+    torque: &'a [Vec3],
+    inv_inertia: &'a [f64],
+    /// e^(-dt / tau_r) per particle.
+    decay: &'a [f64],
+    /// The fluid's spin at each particle, rad/s.
+    fluid_spin: &'a [Vec3],
+    /// The owed closing kick and the opening half kick, s.
+    owed: f64,
+    half: f64,
+}
+
+impl Spin<'_> {
+    /// Kicks slot `k`'s angular velocity `w` (rad/s) and, with `drag`,
+    /// decays it towards the fluid's spin.
+    #[inline(always)]
+    fn update(&self, k: usize, w: &mut Vec3, drag: bool) {
+        *w += self.torque[k] * (self.inv_inertia[k] * self.owed);
+        *w += self.torque[k] * (self.inv_inertia[k] * self.half);
+        if drag && self.inv_inertia[k] > 0.0 {
+            let spin = self.fluid_spin.get(k).copied().unwrap_or_else(Vec3::zeros);
+            *w = spin + (*w - spin) * self.decay[k];
         }
     }
 }
