@@ -2,7 +2,10 @@
 //! (`cases/settle_big.toml`, 10,000 spheres, fixed step 5e-7 s, damped),
 //! one thread:
 //! 1. settling: the lattice falls onto the floor for 20 ms (40,000 steps),
-//!    frictionless and with every law on (JKR adhesion);
+//!    frictionless and with every law on (JKR adhesion). Adhesion holds
+//!    the spheres that land, so the full model carries more contacts: the
+//!    table gives the touching entries per step, averaged over the run, and
+//!    the ratio of wall time per entry-step besides that per step;
 //! 2. the settled bed: the frictionless run goes on to 40 ms, then every
 //!    variant starts from that packing (so all see the same contacts) and
 //!    is timed over the same steps.
@@ -53,16 +56,21 @@ fn main() {
     let args: Vec<String> = std::env::args().skip(1).filter(|a| a != "--bench").collect();
     let steps: u64 = args.first().and_then(|s| s.parse().ok()).unwrap_or(1_000);
     let rounds: usize = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(5);
-    println!("{:<20} {:>9} {:>9} {:>16}", "settling 20 ms", "wall [s]", "contacts", "x frictionless");
-    let mut settling = Vec::new();
+    println!(
+        "{:<20} {:>9} {:>16} {:>16} {:>22}",
+        "settling 20 ms", "wall [s]", "entries per step", "x frictionless", "per entry-step, x"
+    );
+    let mut settling: Vec<(f64, f64)> = Vec::new();
     for &(name, material, contact) in [VARIANTS[0], VARIANTS[VARIANTS.len() - 1]].iter() {
         let mut sim = Simulation::new(&variant(material, contact), RunOptions::default()).expect("valid start");
         let start = Instant::now();
         sim.advance_to(0.02).expect("stable");
         let wall = start.elapsed().as_secs_f64();
-        let base = *settling.first().unwrap_or(&wall);
-        println!("{name:<20} {wall:>9.2} {:>9} {:>16.2}", sim.last_stats.touching, wall / base);
-        settling.push(wall);
+        let entries = sim.counters.contact_entries as f64 / sim.steps as f64;
+        let (base, base_entries) = *settling.first().unwrap_or(&(wall, entries));
+        let per_entry = (wall / entries) / (base / base_entries);
+        println!("{name:<20} {wall:>9.2} {entries:>16.0} {:>16.2} {per_entry:>22.2}", wall / base);
+        settling.push((wall, entries));
     }
     let mut bed = Simulation::new(&variant("", ""), RunOptions::default()).expect("valid start");
     bed.advance_to(0.04).expect("stable");

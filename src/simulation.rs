@@ -57,6 +57,10 @@ pub struct Counters {
     pub fluid_coupling: Duration,
     /// Writing outputs (timed on every output).
     pub output: Duration,
+    /// Touching contact entries summed over every step (a pair counts
+    /// twice, as in [`ContactStats::touching`]): the load the contact stage
+    /// carried.
+    pub contact_entries: u64,
     sampled_steps: u64,
 }
 
@@ -376,6 +380,7 @@ impl Simulation {
         self.integrator.defer_kick(dt);
 
         self.steps += 1;
+        self.counters.contact_entries += stats.touching as u64;
         self.dissipated += drift.dissipated;
         self.smallest_step = self.smallest_step.min(dt);
         if timed {

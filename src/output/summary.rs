@@ -108,6 +108,7 @@ pub fn write_summary(
         "neighbor_list_builds": sim.neighbors.builds,
         "max_overlap_over_d": last.max_overlap,
         "contacts": last.contacts.len(),
+        "mean_contact_entries_per_step": c.contact_entries as f64 / sim.steps.max(1) as f64,
         "energy_J": {
             "initial_mechanical": initial_energy,
             "final_mechanical": last.mechanical(),
