@@ -2,10 +2,11 @@
 //! (`cases/settle_big.toml`, 10,000 spheres, fixed step 5e-7 s, damped),
 //! one thread:
 //! 1. settling: the lattice falls onto the floor for 20 ms (40,000 steps),
-//!    frictionless and with every law on (JKR adhesion). Adhesion holds
-//!    the spheres that land, so the full model carries more contacts: the
-//!    table gives the touching entries per step, averaged over the run, and
-//!    the ratio of wall time per entry-step besides that per step;
+//!    frictionless and with every law on (JKR adhesion), the two a
+//!    millisecond at a time in turn. Adhesion holds the spheres that land,
+//!    so the full model carries more contacts: the table gives the touching
+//!    entries per step, averaged over the run, and the ratio of wall time per
+//!    entry-step besides that per step;
 //! 2. the settled bed: the frictionless run goes on to 40 ms, then every
 //!    variant starts from that packing (so all see the same contacts) and
 //!    is timed over the same steps.
@@ -54,23 +55,34 @@ fn variant(material: &str, contact: &str) -> Case {
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).filter(|a| a != "--bench").collect();
-    let steps: u64 = args.first().and_then(|s| s.parse().ok()).unwrap_or(1_000);
-    let rounds: usize = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(5);
+    let steps: u64 = args.first().and_then(|s| s.parse().ok()).unwrap_or(250);
+    let rounds: usize = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(20);
     println!(
         "{:<20} {:>9} {:>16} {:>16} {:>22}",
         "settling 20 ms", "wall [s]", "entries per step", "x frictionless", "per entry-step, x"
     );
-    let mut settling: Vec<(f64, f64)> = Vec::new();
-    for &(name, material, contact) in [VARIANTS[0], VARIANTS[VARIANTS.len() - 1]].iter() {
-        let mut sim = Simulation::new(&variant(material, contact), RunOptions::default()).expect("valid start");
-        let start = Instant::now();
-        sim.advance_to(0.02).expect("stable");
-        let wall = start.elapsed().as_secs_f64();
-        let entries = sim.counters.contact_entries as f64 / sim.steps as f64;
-        let (base, base_entries) = *settling.first().unwrap_or(&(wall, entries));
-        let per_entry = (wall / entries) / (base / base_entries);
-        println!("{name:<20} {wall:>9.2} {entries:>16.0} {:>16.2} {per_entry:>22.2}", wall / base);
-        settling.push((wall, entries));
+    // Side by side, a millisecond at a time in turn, so that the machine's
+    // drift hits both alike.
+    let ends = [VARIANTS[0], VARIANTS[VARIANTS.len() - 1]];
+    let mut settling: Vec<Simulation> = ends
+        .iter()
+        .map(|(_, material, contact)| {
+            Simulation::new(&variant(material, contact), RunOptions::default()).expect("valid start")
+        })
+        .collect();
+    let mut settling_walls = [0.0; 2];
+    for millisecond in 1..=20 {
+        for (sim, wall) in settling.iter_mut().zip(&mut settling_walls) {
+            let start = Instant::now();
+            sim.advance_to(millisecond as f64 * 1e-3).expect("stable");
+            *wall += start.elapsed().as_secs_f64();
+        }
+    }
+    let entries = |sim: &Simulation| sim.counters.contact_entries as f64 / sim.steps as f64;
+    let (base, base_entries) = (settling_walls[0], entries(&settling[0]));
+    for ((name, _, _), (sim, &wall)) in ends.iter().zip(settling.iter().zip(&settling_walls)) {
+        let per_entry = (wall / entries(sim)) / (base / base_entries);
+        println!("{name:<20} {wall:>9.2} {:>16.0} {:>16.2} {per_entry:>22.2}", entries(sim), wall / base);
     }
     let mut bed = Simulation::new(&variant("", ""), RunOptions::default()).expect("valid start");
     bed.advance_to(0.04).expect("stable");
