@@ -1,0 +1,14 @@
+//! The integration tests, one module per file, in one binary: the harness
+//! then runs any two tests at once (the long bed and cake runs beside the
+//! short ones), and the crate is linked once.
+//!
+//!     cargo test --release --test suite [module::test name filter]
+
+mod bad_input;
+mod coupling;
+mod feed;
+mod fields;
+mod friction;
+mod hard_cases;
+mod layer;
+mod physics;
