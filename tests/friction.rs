@@ -108,6 +108,18 @@ fn sliding_sphere_comes_to_rolling_at_five_sevenths() {
     assert!((roll / v - 1.0).abs() < 1e-4, "still slipping: omega r / v - 1 = {:.3e}", roll / v - 1.0);
 }
 
+/// The run's contact counter sums every step's touching entries, not only
+/// those of the steps the stage clocks sample (one in 16).
+#[test]
+fn the_contact_counter_sums_every_step() {
+    let text = on_floor([0.0, 0.0, -G], "friction = 0.3", "tangential = \"mindlin\"", [0.01, 0.0, 0.0], [0.0; 3]);
+    let mut sim = simulation(&text);
+    let mut entries = 0;
+    run_to(&mut sim, 1e-3, |sim| entries += sim.last_stats.touching as u64);
+    assert!(entries > sim.steps / 2, "the sphere touched the floor at {entries} of {} steps", sim.steps);
+    assert_eq!(sim.counters.contact_entries, entries);
+}
+
 /// Acceleration (m/s^2) along x and the final spin (rad/s) of a sphere
 /// released at rest on a floor tilted by `angle` (gravity turned instead).
 fn on_incline(angle: f64, material: &str, contact: &str) -> (f64, f64, Simulation) {
