@@ -1325,16 +1325,15 @@ fn forces<D: NormalDamping, const TRACK_GAPS: bool, const FULL: bool>(
         motion.resize(n, Motion::default());
     }
     let (predicted, motion) = (&mut predicted[..if D::ACTIVE { n } else { 0 }], &mut motion[..spinning]);
-    let one = |k: usize, u: Option<&mut Vec3>, m: Option<&mut Motion>| kinematics.fill(k, u, m);
     if step.parallel {
         match (D::ACTIVE, FULL) {
             (true, true) => predicted
                 .par_iter_mut()
                 .zip(motion.par_iter_mut())
                 .enumerate()
-                .for_each(|(k, (u, m))| one(k, Some(u), Some(m))),
-            (true, false) => predicted.par_iter_mut().enumerate().for_each(|(k, u)| one(k, Some(u), None)),
-            (false, true) => motion.par_iter_mut().enumerate().for_each(|(k, m)| one(k, None, Some(m))),
+                .for_each(|(k, (u, m))| kinematics.fill(k, Some(u), Some(m))),
+            (true, false) => predicted.par_iter_mut().enumerate().for_each(|(k, u)| kinematics.fill(k, Some(u), None)),
+            (false, true) => motion.par_iter_mut().enumerate().for_each(|(k, m)| kinematics.fill(k, None, Some(m))),
             (false, false) => {}
         }
     } else {
