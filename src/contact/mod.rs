@@ -27,7 +27,7 @@ use crate::walls::{Domain, Wall};
 use damping::{NormalDamping, Undamped, Viscoelastic};
 use history::{Carried, ContactState, PairHistory};
 use rayon::prelude::*;
-use rough::{BATCH, Batch};
+use rough::{BATCH, Batch, Held};
 
 /// A spring in series with a slider and in parallel with a dashpot: the
 /// coefficients of the tangential and EPSD rolling laws for one contact.
@@ -504,27 +504,6 @@ struct Touch {
     smaller_diameter: f64,
 }
 
-/// What a contact of the full loop needs besides [`Touch`] (whose
-/// `relative_velocity` is the predicted one, for the dashpots).
-struct Rough {
-    /// Mean relative velocity over the last drift (`i` less the other), m/s.
-    drift_velocity: Vec3,
-    /// Angular velocities of `i` and of the other body (zero for a wall), rad/s.
-    spin: [Vec3; 2],
-    /// The same after the coming half kick, for the dashpots, rad/s.
-    spin_predicted: [Vec3; 2],
-    /// Distances from the centres of `i` and of the other body to the
-    /// contact point, m.
-    lever: [f64; 2],
-    /// 1 / (I + m r^2) of `i` and of the other body (zero for a wall or a
-    /// fixed particle), 1/(kg m^2), for the EPSD dashpot.
-    inv_moments: [f64; 2],
-    /// Surface coefficients of the pair.
-    surface: Surface,
-    /// Whether the contact touched at the previous evaluation.
-    continuing: bool,
-}
-
 /// Force on `i` from one contact, which counts as `sides` touching entries
 /// (2 for a pair, seen from both particles; 1 for a wall); records the
 /// contact in `stats` (the impact measure only for the adaptive step).
@@ -726,13 +705,6 @@ impl Loop<'_> {
         if D::ACTIVE { self.predicted[k] } else { self.velocity[k] }
     }
 
-    /// 1 / (I + m r^2) of slot `k`, 1/(kg m^2): for a sphere I = 2/5 m r^2,
-    /// so it is 2/7 of 1 / I (zero for a fixed particle).
-    #[inline(always)]
-    fn inv_rolling_moment(&self, k: usize) -> f64 {
-        self.inv_inertia[k] * (2.0 / 7.0)
-    }
-
     /// Forces of the span's slots and their reactions: the [`Self::screen`]
     /// of its pairs, then the pairs it listed, in pair order, then the
     /// gaps it listed, then the walls. A slot's own pair forces are summed
@@ -778,7 +750,7 @@ impl Loop<'_> {
             }
         }
         if FULL {
-            self.flush::<D, TRACK_GAPS>(&mut span, &mut pending, &mut owner, &mut stats);
+            self.flush_held::<D, TRACK_GAPS, false>(&mut span, &mut pending, &mut owner, &mut stats);
         }
         span.scratch.hits = listed;
         if TRACK_GAPS {
@@ -800,7 +772,7 @@ impl Loop<'_> {
             }
         }
         if FULL {
-            self.flush::<D, TRACK_GAPS>(&mut span, &mut pending, &mut owner, &mut stats);
+            self.flush_held::<D, TRACK_GAPS, true>(&mut span, &mut pending, &mut owner, &mut stats);
             owner.finish(&mut span);
         }
         stats
@@ -922,14 +894,12 @@ impl Loop<'_> {
 
     /// Whether a contact of overlap `h` (m) holds: touching, or a JKR
     /// contact made before (`continuing`) that has not yet reached its
-    /// separation overlap.
+    /// separation overlap, for the pair `modulus` (Pa), R* (m) and work of
+    /// adhesion (J/m^2) that `coefficients` gives (only asked for then).
     #[inline(always)]
-    fn holds(&self, h: f64, continuing: bool, c: &Touch, surface: &Surface) -> bool {
+    fn holds(&self, h: f64, continuing: bool, coefficients: impl FnOnce() -> adhesion::Jkr) -> bool {
         h > 0.0
-            || (self.step.laws.adhesion == AdhesionLaw::Jkr
-                && continuing
-                && h > adhesion::Jkr { modulus: c.modulus, reduced_radius: c.reduced_radius, work: surface.work }
-                    .separation_overlap())
+            || (self.step.laws.adhesion == AdhesionLaw::Jkr && continuing && h > coefficients().separation_overlap())
     }
 
     /// The full loop's pair `i`, `j` (pair index `index`), near or in
@@ -952,36 +922,59 @@ impl Loop<'_> {
         let (h, dist) = overlap::pair_overlap(n, &(self.position_low[i] - self.position_low[j]), rsum);
         let state = index - span.pair_start;
         let continuing = span.pairs[state].seen + 1 == self.step.evaluation;
-        if !(h > 0.0 || continuing) {
-            // Neither touching nor a made contact that may hold beyond.
-            if TRACK_GAPS {
+        let holds = self.holds(h, continuing, || {
+            let (mi, mj) = (self.material[i], self.material[j]);
+            let reduced_radius = self.radius[i] * self.radius[j] / rsum;
+            adhesion::Jkr { modulus: self.table.modulus(mi, mj), reduced_radius, work: self.table.surface(mi, mj).work }
+        });
+        if !holds {
+            // Apart, and not a made contact that holds beyond touching.
+            if TRACK_GAPS && (h < 0.0 || !continuing) {
                 self.gap::<D>(i, j, rsum, n.norm_squared(), stats);
             }
             return;
         }
-        let (ri, rj, mi, mj) = (self.radius[i], self.radius[j], self.material[i], self.material[j]);
-        let touch = self.pair_touch(i, j, n, h, dist, rsum, self.predicted::<D>(i) - self.predicted::<D>(j));
-        let surface = self.table.surface(mi, mj);
-        if !self.holds(h, continuing, &touch, &surface) {
-            if TRACK_GAPS && h < 0.0 {
-                self.gap::<D>(i, j, rsum, n.norm_squared(), stats);
-            }
-            return;
-        }
-        let (motion_i, motion_j) = (self.motion[i], self.motion[j]);
-        let rough = Rough {
-            drift_velocity: motion_i.drift - motion_j.drift,
-            spin: [self.spin[i], self.spin[j]],
-            spin_predicted: [motion_i.spin_predicted, motion_j.spin_predicted],
-            lever: [ri - 0.5 * h, rj - 0.5 * h],
-            inv_moments: [self.inv_rolling_moment(i), self.inv_rolling_moment(j)],
-            surface,
+        let held = Held {
+            i: i as u32,
+            j: j as u32,
+            state: state as u32,
             continuing,
+            overlap: h,
+            distance: dist,
+            separation: *n,
         };
-        pending.push(&touch, &rough, &span.pairs[state], Target { i, other: Other::Pair(j), state });
-        if pending.batch.is_full() {
-            self.flush::<D, TRACK_GAPS>(span, pending, owner, stats);
+        if pending.hold(held, Target { i, other: Other::Pair(j), state }) {
+            self.flush_held::<D, TRACK_GAPS, false>(span, pending, owner, stats);
         }
+    }
+
+    /// Fills the batch's lanes from the held contacts (against a wall if
+    /// `WALL`, else pairs), then [`Self::flush`]es it.
+    #[inline(never)]
+    fn flush_held<D: NormalDamping, const TRACK_GAPS: bool, const WALL: bool>(
+        &self,
+        span: &mut Span<'_>,
+        pending: &mut Pending,
+        owner: &mut Owner,
+        stats: &mut ContactStats,
+    ) {
+        let count = pending.held_count;
+        if count == 0 {
+            return;
+        }
+        let bodies = rough::Bodies {
+            velocity: if D::ACTIVE { self.predicted } else { self.velocity },
+            motion: self.motion,
+            spin: self.spin,
+            inv_inertia: self.inv_inertia,
+            radius: self.radius,
+            inv_mass: self.inv_mass,
+            material: self.material,
+        };
+        let (held, states) = (&pending.held[..count], if WALL { &*span.walls } else { &*span.pairs });
+        pending.batch.gather::<WALL>(held, &bodies, self.table, states, &mut pending.smaller_diameter);
+        pending.held_count = 0;
+        self.flush::<D, TRACK_GAPS>(span, pending, owner, stats);
     }
 
     /// Computes the gathered contacts and applies them in the order they
@@ -1131,30 +1124,35 @@ impl Loop<'_> {
     ) {
         let k = i - span.start;
         self.each_wall::<TRACK_GAPS>(i, self.step.reach, stats, |w, gap, stats| {
-            let touch = self.wall_touch::<D>(i, w, gap);
             let state = k * self.walls.len() + w;
             let continuing = span.walls[state].seen + 1 == self.step.evaluation;
-            let surface = self.table.wall_surface(self.material[i]);
-            if !self.holds(-gap, continuing, &touch, &surface) {
+            let holds = self.holds(-gap, continuing, || {
+                let (modulus, work) =
+                    (self.table.wall_modulus(self.material[i]), self.table.wall_surface(self.material[i]).work);
+                adhesion::Jkr { modulus, reduced_radius: self.radius[i], work }
+            });
+            if !holds {
                 if TRACK_GAPS && gap > 0.0 {
                     let t = closing_time(gap, self.speed[i], 0.5 * self.step.horizon.gravity);
                     stats.min_closing_time = stats.min_closing_time.min(t);
                 }
                 return;
             }
-            let rough = Rough {
-                drift_velocity: self.motion[i].drift,
-                spin: [self.spin[i], Vec3::zeros()],
-                spin_predicted: [self.motion[i].spin_predicted, Vec3::zeros()],
-                // The contact point lies on the wall plane.
-                lever: [self.radius[i] + gap, 0.0],
-                inv_moments: [self.inv_rolling_moment(i), 0.0],
-                surface,
+            let wall = &self.walls[w];
+            let mut unit = Vec3::zeros();
+            unit[wall.axis] = wall.inward;
+            // A wall is a pair at unit distance along its normal, with no body beyond.
+            let held = Held {
+                i: i as u32,
+                j: u32::MAX,
+                state: state as u32,
                 continuing,
+                overlap: -gap,
+                distance: 1.0,
+                separation: unit,
             };
-            pending.push(&touch, &rough, &span.walls[state], Target { i, other: Other::Wall, state });
-            if pending.batch.is_full() {
-                self.flush::<D, TRACK_GAPS>(span, pending, owner, stats);
+            if pending.hold(held, Target { i, other: Other::Wall, state }) {
+                self.flush_held::<D, TRACK_GAPS, true>(span, pending, owner, stats);
             }
         });
     }
@@ -1188,15 +1186,23 @@ struct Pending {
     batch: Batch,
     targets: [Target; BATCH],
     smaller_diameter: [f64; BATCH],
+    /// Contacts found holding, whose lanes are not yet filled: the
+    /// loop finds them cheaply, one at a time, and the lanes are filled in
+    /// one pass per batch ([`Batch::gather`]).
+    held: [Held; BATCH],
+    /// How many of `held` are in use.
+    held_count: usize,
 }
 
 impl Pending {
+    /// Holds a contact whose results go to `target`; true when the batch is full.
     #[inline(always)]
-    fn push(&mut self, c: &Touch, r: &Rough, state: &ContactState, target: Target) {
-        let k = self.batch.len();
+    fn hold(&mut self, held: Held, target: Target) -> bool {
+        let k = self.held_count;
+        self.held[k] = held;
         self.targets[k] = target;
-        self.smaller_diameter[k] = c.smaller_diameter;
-        self.batch.push(c, r, state);
+        self.held_count += 1;
+        self.held_count == BATCH
     }
 }
 

@@ -3,8 +3,9 @@
 //! One contact of the full model is a long chain of square roots and
 //! divisions (distance, dashpots, the springs' turn and slip limits), and
 //! one contact at a time the CPU waits on that chain. The loop therefore
-//! gathers up to [`BATCH`] touching contacts into lanes (one array per
-//! quantity), runs each law over all lanes in a loop of its own, written
+//! holds up to [`BATCH`] touching contacts (a few numbers each: [`Held`]),
+//! then gathers what their laws read into lanes (one array per quantity) in
+//! one pass ([`Batch::gather`]), runs each law over all lanes in a loop of its own, written
 //! without branches so that several contacts are in flight at once (in SIMD
 //! registers: [`Batch::compute`] uses AVX2 where the CPU has it), and then
 //! scatters the results in the order it gathered them. Each lane does the
@@ -13,7 +14,7 @@
 
 use super::damping::NormalDamping;
 use super::history::ContactState;
-use super::{Laws, Rough, SpringSlider, Touch, adhesion, normal, rolling, tangential};
+use super::{Laws, Motion, PairTable, SpringSlider, adhesion, normal, rolling, tangential};
 use crate::case::{AdhesionLaw, RollingLaw, TangentialLaw};
 use crate::particles::Vec3;
 
@@ -42,6 +43,45 @@ impl Lanes3 {
     fn set(&mut self, k: usize, v: Vec3) {
         (self.x[k], self.y[k], self.z[k]) = (v.x, v.y, v.z);
     }
+}
+
+/// A contact that the force loop found holding, before its lanes are
+/// filled: a pair, or a sphere against a wall.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Held {
+    /// Slot of the first body (the earlier particle of a pair).
+    pub i: u32,
+    /// Slot of the later particle of a pair (unused for a wall).
+    pub j: u32,
+    /// Index of the contact's state in the span's pair (or wall) states.
+    pub state: u32,
+    /// Whether the contact touched at the previous evaluation.
+    pub continuing: bool,
+    /// Overlap, m.
+    pub overlap: f64,
+    /// Centre distance, m (1 for a wall).
+    pub distance: f64,
+    /// Separation of the centres, from the later particle to the earlier,
+    /// m (a wall's inward unit normal); over `distance` it is the unit normal.
+    pub separation: Vec3,
+}
+
+/// The per-particle arrays that a batch of contacts gathers from.
+pub struct Bodies<'a> {
+    /// Velocity as the dashpots see it, m/s.
+    pub velocity: &'a [Vec3],
+    /// Velocities as the springs see them.
+    pub motion: &'a [Motion],
+    /// Angular velocity, rad/s.
+    pub spin: &'a [Vec3],
+    /// 1 / moment of inertia, 1/(kg m^2).
+    pub inv_inertia: &'a [f64],
+    /// Radius, m.
+    pub radius: &'a [f64],
+    /// 1 / mass, 1/kg.
+    pub inv_mass: &'a [f64],
+    /// Index of the material.
+    pub material: &'a [u16],
 }
 
 /// What a computed contact gives back to the loop.
@@ -161,48 +201,98 @@ impl Batch {
         self.len
     }
 
-    /// Whether the batch is full.
-    pub fn is_full(&self) -> bool {
-        self.len == BATCH
-    }
-
     /// Empties the batch.
     pub fn clear(&mut self) {
         self.len = 0;
     }
 
-    /// Adds the contact `c`, `r`, whose stored state is `state` (ignored
-    /// when the contact is new).
+    /// Fills the lanes of the `held` contacts: pairs, or with `WALL` a
+    /// sphere against a wall (no second body; the wall takes the sphere's
+    /// material coefficients). Reads their bodies, their coefficients in
+    /// `table` and their stored `states`; writes each contact's smaller
+    /// diameter (m).
     #[inline(always)]
-    pub fn push(&mut self, c: &Touch, r: &Rough, state: &ContactState) {
-        let k = self.len;
-        self.len += 1;
-        self.overlap[k] = c.overlap;
-        self.unit.set(k, c.unit);
-        self.velocity.set(k, c.relative_velocity);
-        self.drift.set(k, r.drift_velocity);
-        for side in 0..2 {
-            self.spin[side].set(k, r.spin[side]);
-            self.spin_predicted[side].set(k, r.spin_predicted[side]);
-            self.lever[side][k] = r.lever[side];
-            self.inv_moments[side][k] = r.inv_moments[side];
+    pub fn gather<const WALL: bool>(
+        &mut self,
+        held: &[Held],
+        bodies: &Bodies<'_>,
+        table: &PairTable,
+        states: &[ContactState],
+        smaller_diameter: &mut [f64; BATCH],
+    ) {
+        self.len = held.len();
+        let n = bodies.radius.len();
+        let lengths = [bodies.velocity.len(), bodies.motion.len(), bodies.spin.len(), bodies.inv_inertia.len()];
+        let in_bodies = |c: &Held| (c.i as usize) < n && (WALL || (c.j as usize) < n);
+        assert!(
+            lengths.iter().all(|&l| l == n)
+                && bodies.inv_mass.len() == n
+                && bodies.material.len() == n
+                && held.iter().all(in_bodies)
+        );
+        // SAFETY (every `get_unchecked` below): i < n, and j < n for a pair,
+        // the length of every body array (asserted above). A checked read
+        // per array and body was a sixth of the gather's instructions.
+        let (velocity, motion, spin, inv_inertia) = (bodies.velocity, bodies.motion, bodies.spin, bodies.inv_inertia);
+        let (radius, inv_mass, material) = (bodies.radius, bodies.inv_mass, bodies.material);
+        // 1 / (I + m r^2) from 1 / I: for a sphere I = 2/5 m r^2.
+        const ROLLING_MOMENT: f64 = 2.0 / 7.0;
+        for (k, c) in held.iter().enumerate() {
+            let (i, h) = (c.i as usize, c.overlap);
+            let (ri, mi, motion_i) =
+                unsafe { (*radius.get_unchecked(i), *material.get_unchecked(i) as usize, motion.get_unchecked(i)) };
+            let mut relative = unsafe { (*velocity.get_unchecked(i), motion_i.drift, *inv_mass.get_unchecked(i)) };
+            self.spin[0].set(k, unsafe { *spin.get_unchecked(i) });
+            self.spin_predicted[0].set(k, motion_i.spin_predicted);
+            self.inv_moments[0][k] = unsafe { *inv_inertia.get_unchecked(i) } * ROLLING_MOMENT;
+            let (lever, reduced_radius, smaller_radius, coefficients);
+            if WALL {
+                // The wall is still and unturned, and takes the sphere's
+                // own coefficients; the contact point lies on its plane.
+                self.spin[1].set(k, Vec3::zeros());
+                self.spin_predicted[1].set(k, Vec3::zeros());
+                self.inv_moments[1][k] = 0.0;
+                (lever, reduced_radius, smaller_radius) = ([ri - h, 0.0], ri, ri);
+                coefficients = (table.wall_modulus[mi], table.wall_alpha[mi], &table.wall_surface[mi]);
+            } else {
+                let j = c.j as usize;
+                let (rj, mj, motion_j) =
+                    unsafe { (*radius.get_unchecked(j), *material.get_unchecked(j) as usize, motion.get_unchecked(j)) };
+                relative.0 -= unsafe { *velocity.get_unchecked(j) };
+                relative.1 -= motion_j.drift;
+                relative.2 += unsafe { *inv_mass.get_unchecked(j) };
+                self.spin[1].set(k, unsafe { *spin.get_unchecked(j) });
+                self.spin_predicted[1].set(k, motion_j.spin_predicted);
+                self.inv_moments[1][k] = unsafe { *inv_inertia.get_unchecked(j) } * ROLLING_MOMENT;
+                (lever, reduced_radius, smaller_radius) =
+                    ([ri - 0.5 * h, rj - 0.5 * h], ri * rj / (ri + rj), ri.min(rj));
+                let pair = mi * table.materials + mj;
+                coefficients = (table.modulus[pair], table.alpha[pair], &table.surface[pair]);
+            }
+            let (modulus, alpha, s) = coefficients;
+            self.overlap[k] = h;
+            self.unit.set(k, c.separation / c.distance);
+            self.velocity.set(k, relative.0);
+            self.drift.set(k, relative.1);
+            self.inv_reduced_mass[k] = relative.2;
+            self.lever[0][k] = lever[0];
+            self.lever[1][k] = lever[1];
+            self.reduced_radius[k] = reduced_radius;
+            self.modulus[k] = modulus;
+            self.alpha[k] = alpha;
+            self.friction[k] = s.friction;
+            self.rolling_friction[k] = s.rolling_friction;
+            self.work[k] = s.work;
+            self.tangential_ratio[k] = s.tangential_ratio;
+            self.tangential_damping[k] = s.tangential_damping;
+            self.jkr_c[k] = s.jkr.c;
+            self.jkr_b[k] = s.jkr.b;
+            let state = if c.continuing { states[c.state as usize] } else { ContactState::default() };
+            self.spring.set(k, state.spring);
+            self.rolling.set(k, state.rolling);
+            self.root[k] = state.contact_root;
+            smaller_diameter[k] = 2.0 * smaller_radius;
         }
-        self.reduced_radius[k] = c.reduced_radius;
-        self.inv_reduced_mass[k] = c.inv_reduced_mass;
-        self.modulus[k] = c.modulus;
-        self.alpha[k] = c.alpha;
-        let s = &r.surface;
-        self.friction[k] = s.friction;
-        self.rolling_friction[k] = s.rolling_friction;
-        self.work[k] = s.work;
-        self.tangential_ratio[k] = s.tangential_ratio;
-        self.tangential_damping[k] = s.tangential_damping;
-        self.jkr_c[k] = s.jkr.c;
-        self.jkr_b[k] = s.jkr.b;
-        let state = if r.continuing { *state } else { ContactState::default() };
-        self.spring.set(k, state.spring);
-        self.rolling.set(k, state.rolling);
-        self.root[k] = state.contact_root;
     }
 
     /// Overlap (m) and 1 / m* (1/kg) of contact `k`, as gathered.
@@ -460,7 +550,6 @@ impl Batch {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::contact::Surface;
     use crate::contact::damping::Viscoelastic;
 
     /// A batch of contacts in every regime the laws branch on (new and
@@ -475,38 +564,34 @@ mod tests {
             (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
         };
         let mut vector = |scale: f64| Vec3::new(next(), next(), next()) * scale;
+        b.len = BATCH;
+        let jkr = adhesion::Jkr { modulus: 1e7, reduced_radius: 1.0, work: 1e-4 }.constants();
         for k in 0..BATCH {
-            let unit = vector(1.0).normalize();
             let radius = 5e-5 * (1.0 + vector(1.0).x);
-            let h = 1e-7 * vector(1.0).x.abs() * (k % 4) as f64;
-            let touch = Touch {
-                overlap: h,
-                unit,
-                relative_velocity: vector(1e-2),
-                reduced_radius: radius,
-                inv_reduced_mass: 1e9,
-                modulus: 1e7,
-                alpha: 0.3,
-                smaller_diameter: 4.0 * radius,
-            };
-            let mut surface = Surface::with_ratio(0.5, 0.1, 1e-4, 0.8);
-            surface.jkr = adhesion::Jkr { modulus: 1e7, reduced_radius: 1.0, work: 1e-4 }.constants();
-            let rough = Rough {
-                drift_velocity: vector(1e-2),
-                spin: [vector(10.0), vector(10.0)],
-                spin_predicted: [vector(10.0), vector(10.0)],
-                lever: [radius, radius],
-                inv_moments: [1e12, 1e12],
-                surface,
-                continuing: k % 3 != 0,
-            };
-            let state = ContactState {
-                spring: vector(1e-7 * (k % 5) as f64),
-                rolling: vector(1e-11 * (k % 3) as f64),
-                seen: 0,
-                contact_root: if laws.adhesion == AdhesionLaw::Jkr { 1e-3 } else { 0.0 },
-            };
-            b.push(&touch, &rough, &state);
+            b.overlap[k] = 1e-7 * vector(1.0).x.abs() * (k % 4) as f64;
+            b.unit.set(k, vector(1.0).normalize());
+            b.velocity.set(k, vector(1e-2));
+            b.reduced_radius[k] = radius;
+            b.inv_reduced_mass[k] = 1e9;
+            b.modulus[k] = 1e7;
+            b.alpha[k] = 0.3;
+            b.drift.set(k, vector(1e-2));
+            for side in 0..2 {
+                b.spin[side].set(k, vector(10.0));
+                b.spin_predicted[side].set(k, vector(10.0));
+                b.lever[side][k] = radius;
+                b.inv_moments[side][k] = 1e12;
+            }
+            (b.friction[k], b.rolling_friction[k], b.work[k]) = (0.5, 0.1, 1e-4);
+            b.tangential_ratio[k] = 0.8;
+            b.tangential_damping[k] = (1.5f64 * 0.8).sqrt();
+            (b.jkr_c[k], b.jkr_b[k]) = (jkr.c, jkr.b);
+            // New contacts (every third) start with no spring.
+            let continuing = k % 3 != 0;
+            let scale = if continuing { 1.0 } else { 0.0 };
+            b.spring.set(k, vector(1e-7 * (k % 5) as f64 * scale));
+            b.rolling.set(k, vector(1e-11 * (k % 3) as f64 * scale));
+            b.root[k] = if laws.adhesion == AdhesionLaw::Jkr && continuing { 1e-3 } else { 0.0 };
         }
         b
     }
