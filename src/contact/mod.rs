@@ -903,8 +903,8 @@ impl Loop<'_> {
     }
 
     /// The full loop's pair `i`, `j` (pair index `index`), near or in
-    /// contact: gathered into the batch if it holds (computed when the batch
-    /// is full), else timed as a gap.
+    /// contact: held for the batch if it holds (gathered and computed when
+    /// the batch is full), else timed as a gap.
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     fn rough_pair<D: NormalDamping, const TRACK_GAPS: bool>(
@@ -1111,8 +1111,8 @@ impl Loop<'_> {
         f
     }
 
-    /// The full loop's wall contacts of `i`: gathered into the batch as
-    /// [`Self::rough_pair`] gathers pairs.
+    /// The full loop's wall contacts of `i`: held for the batch as
+    /// [`Self::rough_pair`] holds pairs.
     #[inline(never)]
     fn rough_walls<D: NormalDamping, const TRACK_GAPS: bool>(
         &self,
