@@ -23,6 +23,14 @@ impl Wall {
     pub fn distance(&self, x: &Vec3) -> f64 {
         (x[self.axis] - self.coordinate) * self.inward
     }
+
+    /// Unit normal pointing into the box.
+    #[inline(always)]
+    pub fn normal(&self) -> Vec3 {
+        let mut unit = Vec3::zeros();
+        unit[self.axis] = self.inward;
+        unit
+    }
 }
 
 /// The box and its boundary behaviour.

@@ -1077,13 +1077,10 @@ impl Loop<'_> {
     /// The [`Touch`] of slot `i` and wall `w` at `gap` (m).
     #[inline(always)]
     fn wall_touch<D: NormalDamping>(&self, i: usize, w: usize, gap: f64) -> Touch {
-        let wall = &self.walls[w];
-        let mut unit = Vec3::zeros();
-        unit[wall.axis] = wall.inward;
         let (mi, ri) = (self.material[i], self.radius[i]);
         Touch {
             overlap: -gap,
-            unit,
+            unit: self.walls[w].normal(),
             relative_velocity: self.predicted::<D>(i),
             reduced_radius: ri,
             inv_reduced_mass: self.inv_mass[i],
@@ -1138,9 +1135,6 @@ impl Loop<'_> {
                 }
                 return;
             }
-            let wall = &self.walls[w];
-            let mut unit = Vec3::zeros();
-            unit[wall.axis] = wall.inward;
             // A wall is a pair at unit distance along its normal, with no body beyond.
             let held = Held {
                 i: i as u32,
@@ -1149,7 +1143,7 @@ impl Loop<'_> {
                 continuing,
                 overlap: -gap,
                 distance: 1.0,
-                separation: unit,
+                separation: self.walls[w].normal(),
             };
             if pending.hold(held, Target { i, other: Other::Wall, state }) {
                 self.flush_held::<D, TRACK_GAPS, true>(span, pending, owner, stats);
