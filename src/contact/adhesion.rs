@@ -62,11 +62,20 @@ pub const NEWTON_ITERATIONS: usize = 60;
 /// monotonically onto the root, and from below the first overshoots above it.
 #[inline(always)]
 pub fn newton_start(h: f64, inv_radius: f64, c: f64, guess: f64) -> f64 {
-    if guess > 0.0 && 4.0 * guess * guess * guess * inv_radius > c {
-        guess
-    } else {
-        (2.0 * h.abs() / inv_radius).sqrt().sqrt() + (2.0 * c / inv_radius).cbrt()
-    }
+    if usable_guess(guess, inv_radius, c) { guess } else { fresh_start(h, inv_radius, c) }
+}
+
+/// Whether `guess` lies on the stable branch, so [`newton_start`] keeps it.
+#[inline(always)]
+pub fn usable_guess(guess: f64, inv_radius: f64, c: f64) -> bool {
+    // `&`, not `&&`: no branch, so that a batch tests its lanes at once.
+    (guess > 0.0) & (4.0 * guess * guess * guess * inv_radius > c)
+}
+
+/// [`newton_start`] without a usable guess: a start above the root.
+#[inline(always)]
+pub fn fresh_start(h: f64, inv_radius: f64, c: f64) -> f64 {
+    (2.0 * h.abs() / inv_radius).sqrt().sqrt() + (2.0 * c / inv_radius).cbrt()
 }
 
 /// One Newton step from `s` for [`root_of_radius`]: the next iterate and

@@ -943,7 +943,7 @@ impl Loop<'_> {
             distance: dist,
             separation: *n,
         };
-        if pending.hold(held, Target { i, other: Other::Pair(j), state }) {
+        if pending.hold(held) {
             self.flush_held::<D, TRACK_GAPS, false>(span, pending, owner, stats);
         }
     }
@@ -972,16 +972,17 @@ impl Loop<'_> {
             material: self.material,
         };
         let (held, states) = (&pending.held[..count], if WALL { &*span.walls } else { &*span.pairs });
-        pending.batch.gather::<WALL>(held, &bodies, self.table, states, &mut pending.smaller_diameter);
+        pending.batch.gather::<WALL>(held, &bodies, self.table, states);
         pending.held_count = 0;
-        self.flush::<D, TRACK_GAPS>(span, pending, owner, stats);
+        self.flush::<D, TRACK_GAPS, WALL>(span, pending, owner, stats);
     }
 
-    /// Computes the gathered contacts and applies them in the order they
-    /// were gathered: records, contact states, torques, first contacts,
-    /// reactions, and the forces summed per slot in `owner`.
+    /// Computes the gathered contacts (against a wall if `WALL`, else
+    /// pairs) and applies them in the order they were held: records,
+    /// contact states, torques, first contacts, reactions, and the forces
+    /// summed per slot in `owner`.
     #[inline(never)]
-    fn flush<D: NormalDamping, const TRACK_GAPS: bool>(
+    fn flush<D: NormalDamping, const TRACK_GAPS: bool, const WALL: bool>(
         &self,
         span: &mut Span<'_>,
         pending: &mut Pending,
@@ -991,36 +992,35 @@ impl Loop<'_> {
         let laws = &self.step.laws;
         let batch = &mut pending.batch;
         batch.compute::<D>(laws, 2.0 * self.step.half_step, self.step.wide);
-        for (k, t) in pending.targets[..batch.len()].iter().enumerate() {
+        // A pair is two touching entries, one from each particle.
+        let sides = if WALL { 1 } else { 2 };
+        for (k, c) in pending.held[..batch.len()].iter().enumerate() {
             let out = batch.outcome(k);
-            let (h, inv_reduced_mass) = batch.overlap_and_inv_mass(k);
+            let (h, inv_reduced_mass, smaller_diameter) = batch.recorded(k);
             let seen = Measured {
                 overlap: h,
                 stiffness: out.stiffness,
                 sqrt_overlap: out.sqrt_overlap,
                 approach: out.approach,
                 inv_reduced_mass,
-                smaller_diameter: pending.smaller_diameter[k],
+                smaller_diameter,
             };
-            let sides = if matches!(t.other, Other::Pair(_)) { 2 } else { 1 };
-            record::<TRACK_GAPS>(&seen, sides, t.i, stats);
+            let i = c.i as usize;
+            record::<TRACK_GAPS>(&seen, sides, i, stats);
             if TRACK_GAPS && laws.adhesion == AdhesionLaw::Jkr {
                 let linear = normal::linear_measure(out.normal_stiffness, inv_reduced_mass);
                 stats.impact_measure = stats.impact_measure.max(linear);
             }
-            let state = match t.other {
-                Other::Pair(_) => &mut span.pairs[t.state],
-                Other::Wall => &mut span.walls[t.state],
-            };
+            let state = if WALL { &mut span.walls[c.state as usize] } else { &mut span.pairs[c.state as usize] };
             batch.store_state(k, laws, state);
             state.seen = self.step.evaluation;
-            let local = t.i - span.start;
+            let local = i - span.start;
             stamp_first_contact(&mut span.first_contact[local], self.step.time, h, out.approach);
             span.torque[local] += out.torque[0];
-            if let Other::Pair(j) = t.other {
-                self.react(span, j, out.force, out.torque[1], h, out.approach);
+            if !WALL {
+                self.react(span, c.j as usize, out.force, out.torque[1], h, out.approach);
             }
-            owner.add(span, t.i, out.force);
+            owner.add(span, i, out.force);
         }
         batch.clear();
     }
@@ -1145,56 +1145,30 @@ impl Loop<'_> {
                 distance: 1.0,
                 separation: self.walls[w].normal(),
             };
-            if pending.hold(held, Target { i, other: Other::Wall, state }) {
+            if pending.hold(held) {
                 self.flush_held::<D, TRACK_GAPS, true>(span, pending, owner, stats);
             }
         });
     }
 }
 
-/// Where a gathered contact's results go.
-#[derive(Debug, Clone, Copy, Default)]
-struct Target {
-    /// Slot of the first body.
-    i: usize,
-    /// The other body.
-    other: Other,
-    /// Index of the contact's state in the span's pair or wall states.
-    state: usize,
-}
-
-/// The other body of a contact of the full loop.
-#[derive(Debug, Clone, Copy, Default)]
-enum Other {
-    /// The later slot of a pair.
-    Pair(usize),
-    /// A wall.
-    #[default]
-    Wall,
-}
-
-/// Contacts of the full loop gathered for [`rough::Batch`], with where
-/// their results go and what [`record`] needs of them.
+/// Contacts of the full loop held for [`rough::Batch`].
 #[derive(Debug, Clone, Default)]
 struct Pending {
     batch: Batch,
-    targets: [Target; BATCH],
-    smaller_diameter: [f64; BATCH],
-    /// Contacts found holding, whose lanes are not yet filled: the
-    /// loop finds them cheaply, one at a time, and the lanes are filled in
-    /// one pass per batch ([`Batch::gather`]).
+    /// Contacts found holding, in the order found: the loop finds them
+    /// cheaply, one at a time, and the batch gathers their lanes in one pass
+    /// ([`Batch::gather`]) and applies their results in this order.
     held: [Held; BATCH],
     /// How many of `held` are in use.
     held_count: usize,
 }
 
 impl Pending {
-    /// Holds a contact whose results go to `target`; true when the batch is full.
+    /// Holds a contact; true when the batch is full.
     #[inline(always)]
-    fn hold(&mut self, held: Held, target: Target) -> bool {
-        let k = self.held_count;
-        self.held[k] = held;
-        self.targets[k] = target;
+    fn hold(&mut self, held: Held) -> bool {
+        self.held[self.held_count] = held;
         self.held_count += 1;
         self.held_count == BATCH
     }

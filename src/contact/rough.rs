@@ -14,7 +14,7 @@
 
 use super::damping::NormalDamping;
 use super::history::ContactState;
-use super::{Laws, Motion, PairTable, SpringSlider, adhesion, normal, rolling, tangential};
+use super::{Laws, Motion, PairTable, SpringSlider, Surface, adhesion, normal, rolling, tangential};
 use crate::case::{AdhesionLaw, RollingLaw, TangentialLaw};
 use crate::particles::Vec3;
 
@@ -135,6 +135,8 @@ pub struct Batch {
     root: Lanes,
     /// JKR: 1 / R*, 1/m.
     inv_radius: Lanes,
+    /// The smaller diameter of the two bodies (a wall counts as larger), m.
+    smaller_diameter: Lanes,
     // Results and the normal law's intermediates.
     force: Lanes3,
     torque: [Lanes3; 2],
@@ -150,6 +152,9 @@ pub struct Batch {
     /// Whether the lane's contact slides (in the tangential law), or its
     /// rolling spring is at the cap (in the EPSD law).
     slides: [bool; BATCH],
+    /// With a one-material table, whether every lane's coefficients are
+    /// those of wall contacts (true) or of pairs (false), or neither yet.
+    uniform_coefficients: Option<bool>,
 }
 
 impl Default for Batch {
@@ -180,6 +185,7 @@ impl Default for Batch {
             rolling: zero3,
             root: zero,
             inv_radius: zero,
+            smaller_diameter: zero,
             force: zero3,
             torque: [zero3; 2],
             approach: zero,
@@ -191,6 +197,7 @@ impl Default for Batch {
             tangential: zero3,
             resisting: zero3,
             slides: [false; BATCH],
+            uniform_coefficients: None,
         }
     }
 }
@@ -209,8 +216,7 @@ impl Batch {
     /// Fills the lanes of the `held` contacts: pairs, or with `WALL` a
     /// sphere against a wall (no second body; the wall takes the sphere's
     /// material coefficients). Reads their bodies, their coefficients in
-    /// `table` and their stored `states`; writes each contact's smaller
-    /// diameter (m).
+    /// `table` and their stored `states`.
     #[inline(always)]
     pub fn gather<const WALL: bool>(
         &mut self,
@@ -218,7 +224,6 @@ impl Batch {
         bodies: &Bodies<'_>,
         table: &PairTable,
         states: &[ContactState],
-        smaller_diameter: &mut [f64; BATCH],
     ) {
         self.len = held.len();
         let n = bodies.radius.len();
@@ -237,6 +242,20 @@ impl Batch {
         let (radius, inv_mass, material) = (bodies.radius, bodies.inv_mass, bodies.material);
         // 1 / (I + m r^2) from 1 / I: for a sphere I = 2/5 m r^2.
         const ROLLING_MOMENT: f64 = 2.0 / 7.0;
+        // With one material every pair, and every wall contact, has the same
+        // coefficients: they go into every lane once, not with each contact.
+        let uniform = table.materials == 1;
+        if uniform && self.uniform_coefficients != Some(WALL) {
+            let (modulus, alpha, surface) = if WALL {
+                (table.wall_modulus[0], table.wall_alpha[0], &table.wall_surface[0])
+            } else {
+                (table.modulus[0], table.alpha[0], &table.surface[0])
+            };
+            for k in 0..BATCH {
+                self.set_coefficients(k, modulus, alpha, surface);
+            }
+            self.uniform_coefficients = Some(WALL);
+        }
         for (k, c) in held.iter().enumerate() {
             let (i, h) = (c.i as usize, c.overlap);
             let (ri, mi, motion_i) =
@@ -245,7 +264,7 @@ impl Batch {
             self.spin[0].set(k, unsafe { *spin.get_unchecked(i) });
             self.spin_predicted[0].set(k, motion_i.spin_predicted);
             self.inv_moments[0][k] = unsafe { *inv_inertia.get_unchecked(i) } * ROLLING_MOMENT;
-            let (lever, reduced_radius, smaller_radius, coefficients);
+            let (lever, reduced_radius, smaller_radius);
             if WALL {
                 // The wall is still and unturned, and takes the sphere's
                 // own coefficients; the contact point lies on its plane.
@@ -253,7 +272,9 @@ impl Batch {
                 self.spin_predicted[1].set(k, Vec3::zeros());
                 self.inv_moments[1][k] = 0.0;
                 (lever, reduced_radius, smaller_radius) = ([ri - h, 0.0], ri, ri);
-                coefficients = (table.wall_modulus[mi], table.wall_alpha[mi], &table.wall_surface[mi]);
+                if !uniform {
+                    self.set_coefficients(k, table.wall_modulus[mi], table.wall_alpha[mi], &table.wall_surface[mi]);
+                }
             } else {
                 let j = c.j as usize;
                 let (rj, mj, motion_j) =
@@ -266,10 +287,11 @@ impl Batch {
                 self.inv_moments[1][k] = unsafe { *inv_inertia.get_unchecked(j) } * ROLLING_MOMENT;
                 (lever, reduced_radius, smaller_radius) =
                     ([ri - 0.5 * h, rj - 0.5 * h], ri * rj / (ri + rj), ri.min(rj));
-                let pair = mi * table.materials + mj;
-                coefficients = (table.modulus[pair], table.alpha[pair], &table.surface[pair]);
+                if !uniform {
+                    let pair = mi * table.materials + mj;
+                    self.set_coefficients(k, table.modulus[pair], table.alpha[pair], &table.surface[pair]);
+                }
             }
-            let (modulus, alpha, s) = coefficients;
             self.overlap[k] = h;
             self.unit.set(k, c.separation / c.distance);
             self.velocity.set(k, relative.0);
@@ -278,27 +300,34 @@ impl Batch {
             self.lever[0][k] = lever[0];
             self.lever[1][k] = lever[1];
             self.reduced_radius[k] = reduced_radius;
-            self.modulus[k] = modulus;
-            self.alpha[k] = alpha;
-            self.friction[k] = s.friction;
-            self.rolling_friction[k] = s.rolling_friction;
-            self.work[k] = s.work;
-            self.tangential_ratio[k] = s.tangential_ratio;
-            self.tangential_damping[k] = s.tangential_damping;
-            self.jkr_c[k] = s.jkr.c;
-            self.jkr_b[k] = s.jkr.b;
             let state = if c.continuing { states[c.state as usize] } else { ContactState::default() };
             self.spring.set(k, state.spring);
             self.rolling.set(k, state.rolling);
             self.root[k] = state.contact_root;
-            smaller_diameter[k] = 2.0 * smaller_radius;
+            self.smaller_diameter[k] = 2.0 * smaller_radius;
         }
     }
 
-    /// Overlap (m) and 1 / m* (1/kg) of contact `k`, as gathered.
+    /// Sets lane `k`'s pair coefficients: modulus (Pa), damping
+    /// coefficient alpha and surface coefficients.
     #[inline(always)]
-    pub fn overlap_and_inv_mass(&self, k: usize) -> (f64, f64) {
-        (self.overlap[k], self.inv_reduced_mass[k])
+    fn set_coefficients(&mut self, k: usize, modulus: f64, alpha: f64, s: &Surface) {
+        self.modulus[k] = modulus;
+        self.alpha[k] = alpha;
+        self.friction[k] = s.friction;
+        self.rolling_friction[k] = s.rolling_friction;
+        self.work[k] = s.work;
+        self.tangential_ratio[k] = s.tangential_ratio;
+        self.tangential_damping[k] = s.tangential_damping;
+        self.jkr_c[k] = s.jkr.c;
+        self.jkr_b[k] = s.jkr.b;
+    }
+
+    /// Overlap (m), 1 / m* (1/kg) and smaller diameter (m) of contact `k`,
+    /// as gathered, for the loop's record of it.
+    #[inline(always)]
+    pub fn recorded(&self, k: usize) -> (f64, f64, f64) {
+        (self.overlap[k], self.inv_reduced_mass[k], self.smaller_diameter[k])
     }
 
     /// The results of contact `k`.
@@ -327,9 +356,6 @@ impl Batch {
     /// Runs the laws on every lane; `dt` (s) advances the springs; `wide`
     /// allows the AVX2 lanes where the CPU has them.
     pub fn compute<D: NormalDamping>(&mut self, laws: &Laws, dt: f64, wide: bool) {
-        if laws.adhesion == AdhesionLaw::Jkr {
-            self.jkr_starts();
-        }
         #[cfg(target_arch = "x86_64")]
         if wide && crate::integrate::has_avx2() {
             // SAFETY: the CPU has AVX2 (checked just above; the detection is cached).
@@ -347,14 +373,20 @@ impl Batch {
     }
 
     /// JKR: 1 / R* of every lane, and the Newton start of every contact
-    /// without a usable last root ([`adhesion::newton_start`]; a cube root,
-    /// so not in the lanes).
+    /// ([`adhesion::newton_start`]): its last root where usable, tested in
+    /// the lanes; else a fresh start (a cube root, so not in the lanes),
+    /// taken for the few contacts that need it, mostly new ones.
+    #[inline(always)]
     fn jkr_starts(&mut self) {
+        let mut fresh = [false; BATCH];
         for k in 0..BATCH {
             self.inv_radius[k] = 1.0 / self.reduced_radius[k];
+            fresh[k] = !adhesion::usable_guess(self.root[k], self.inv_radius[k], self.jkr_c[k]);
         }
         for k in 0..self.len {
-            self.root[k] = adhesion::newton_start(self.overlap[k], self.inv_radius[k], self.jkr_c[k], self.root[k]);
+            if fresh[k] {
+                self.root[k] = adhesion::fresh_start(self.overlap[k], self.inv_radius[k], self.jkr_c[k]);
+            }
         }
     }
 
@@ -384,6 +416,7 @@ impl Batch {
     #[inline(always)]
     fn laws<D: NormalDamping>(&mut self, laws: &Laws, dt: f64) {
         if laws.adhesion == AdhesionLaw::Jkr {
+            self.jkr_starts();
             self.jkr_roots();
         }
         match laws.adhesion {
