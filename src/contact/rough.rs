@@ -383,10 +383,8 @@ impl Batch {
             self.inv_radius[k] = 1.0 / self.reduced_radius[k];
             fresh[k] = !adhesion::usable_guess(self.root[k], self.inv_radius[k], self.jkr_c[k]);
         }
-        for k in 0..self.len {
-            if fresh[k] {
-                self.root[k] = adhesion::fresh_start(self.overlap[k], self.inv_radius[k], self.jkr_c[k]);
-            }
+        for k in lanes_set(&fresh, self.len) {
+            self.root[k] = adhesion::fresh_start(self.overlap[k], self.inv_radius[k], self.jkr_c[k]);
         }
     }
 
@@ -395,18 +393,22 @@ impl Batch {
     /// converged, so each root is the one-contact-at-a-time iteration's.
     #[inline(always)]
     fn jkr_roots(&mut self) {
-        let mut done = [false; BATCH];
-        for d in &mut done[self.len..] {
-            *d = true;
+        // Whether each lane still iterates, as a 64-bit mask rather than a
+        // bool, so that the step runs in the vector units.
+        let mut active = [0u64; BATCH];
+        for a in &mut active[..self.len] {
+            *a = u64::MAX;
         }
         for _ in 0..adhesion::NEWTON_ITERATIONS {
-            for (k, done) in done.iter_mut().enumerate() {
+            let mut iterating = 0;
+            for (k, active) in active.iter_mut().enumerate() {
                 let (h, inv_radius) = (self.overlap[k], self.inv_radius[k]);
                 let (next, converged) = adhesion::newton_step(self.root[k], h, inv_radius, self.jkr_c[k]);
-                self.root[k] = if *done { self.root[k] } else { next };
-                *done |= converged;
+                self.root[k] = if *active != 0 { next } else { self.root[k] };
+                *active &= u64::from(!converged).wrapping_neg();
+                iterating |= *active;
             }
-            if done.iter().all(|&d| d) {
+            if iterating == 0 {
                 break;
             }
         }
@@ -511,14 +513,12 @@ impl Batch {
         }
         // Few contacts slide at a time: the limit's square root and
         // divisions are taken for those alone.
-        for k in 0..self.len {
-            if self.slides[k] {
-                let stiffness = self.tangential_ratio[k] * self.normal_stiffness[k];
-                let law = SpringSlider { stiffness, damping: 0.0, limit: self.friction[k] * self.load[k] };
-                let (spring, force) = tangential::slide(&self.tangential.get(k), &law);
-                self.spring.set(k, spring);
-                self.tangential.set(k, force);
-            }
+        for k in lanes_set(&self.slides, self.len) {
+            let stiffness = self.tangential_ratio[k] * self.normal_stiffness[k];
+            let law = SpringSlider { stiffness, damping: 0.0, limit: self.friction[k] * self.load[k] };
+            let (spring, force) = tangential::slide(&self.tangential.get(k), &law);
+            self.spring.set(k, spring);
+            self.tangential.set(k, force);
         }
         for k in 0..BATCH {
             let (n, force) = (self.unit.get(k), self.tangential.get(k));
@@ -557,13 +557,11 @@ impl Batch {
         }
         if EPSD {
             // Few springs are at the cap at a time (as with sliding above).
-            for k in 0..self.len {
-                if self.slides[k] {
-                    let law = SpringSlider { stiffness: 0.0, damping: 0.0, limit: self.rolling_limit(k) };
-                    let (spring, torque) = rolling::epsd_cap(&self.rolling.get(k), &law);
-                    self.rolling.set(k, spring);
-                    self.resisting.set(k, torque);
-                }
+            for k in lanes_set(&self.slides, self.len) {
+                let law = SpringSlider { stiffness: 0.0, damping: 0.0, limit: self.rolling_limit(k) };
+                let (spring, torque) = rolling::epsd_cap(&self.rolling.get(k), &law);
+                self.rolling.set(k, spring);
+                self.resisting.set(k, torque);
             }
         }
         for k in 0..BATCH {
@@ -578,6 +576,23 @@ impl Batch {
     fn rolling_limit(&self, k: usize) -> f64 {
         self.rolling_friction[k] * self.reduced_radius[k] * self.load[k]
     }
+}
+
+/// The lanes below `len` whose flag is set, in order: the flags are packed
+/// into bits first, so that lanes without their flag (most) cost nothing.
+#[inline(always)]
+fn lanes_set(flags: &[bool; BATCH], len: usize) -> impl Iterator<Item = usize> {
+    let mut bits = 0u32;
+    for (k, &flag) in flags[..len].iter().enumerate() {
+        bits |= u32::from(flag) << k;
+    }
+    std::iter::from_fn(move || {
+        (bits != 0).then(|| {
+            let k = bits.trailing_zeros() as usize;
+            bits &= bits - 1;
+            k
+        })
+    })
 }
 
 #[cfg(test)]
