@@ -9,7 +9,8 @@ pub trait NormalDamping: Sync {
     /// K (N/m^1.5), reduced mass m* (kg), sqrt of the overlap (m^0.5),
     /// approach speed v_n (m/s, positive when closing) and pair coefficient.
     fn force(coefficient: f64, stiffness: f64, reduced_mass: f64, sqrt_overlap: f64, approach_speed: f64) -> f64;
-    /// The dashpot (N s/m) of that force: force = dashpot * v_n.
+    /// The dashpot (N s/m) of that force: force = dashpot * v_n, equal to
+    /// it but for rounding.
     fn coefficient(coefficient: f64, stiffness: f64, reduced_mass: f64, sqrt_overlap: f64) -> f64;
 }
 
@@ -44,7 +45,10 @@ impl NormalDamping for Viscoelastic {
     }
     #[inline(always)]
     fn coefficient(alpha: f64, stiffness: f64, reduced_mass: f64, sqrt_overlap: f64) -> f64 {
-        alpha * (reduced_mass * stiffness).sqrt() * sqrt_overlap.sqrt()
+        // One square root, not two as in `force`: the batched full loop,
+        // which alone calls this, is bound by the vector units' square
+        // roots, while the one-contact loop's two run side by side.
+        alpha * (reduced_mass * stiffness * sqrt_overlap).sqrt()
     }
 }
 

@@ -293,7 +293,9 @@ impl Batch {
                 }
             }
             self.overlap[k] = h;
-            self.unit.set(k, c.separation / c.distance);
+            // One division rather than three (a division costs a dozen
+            // multiplications' time).
+            self.unit.set(k, c.separation * (1.0 / c.distance));
             self.velocity.set(k, relative.0);
             self.drift.set(k, relative.1);
             self.inv_reduced_mass[k] = relative.2;
