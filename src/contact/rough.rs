@@ -149,9 +149,6 @@ pub struct Batch {
     /// The tangential force, N, and the rolling torque, N m, of each lane.
     tangential: Lanes3,
     resisting: Lanes3,
-    /// Whether the lane's contact slides (in the tangential law), or its
-    /// rolling spring is at the cap (in the EPSD law).
-    slides: [bool; BATCH],
     /// With a one-material table, whether every lane's coefficients are
     /// those of wall contacts (true) or of pairs (false), or neither yet.
     uniform_coefficients: Option<bool>,
@@ -196,7 +193,6 @@ impl Default for Batch {
             load: zero,
             tangential: zero3,
             resisting: zero3,
-            slides: [false; BATCH],
             uniform_coefficients: None,
         }
     }
@@ -380,12 +376,12 @@ impl Batch {
     /// taken for the few contacts that need it, mostly new ones.
     #[inline(always)]
     fn jkr_starts(&mut self) {
-        let mut fresh = [false; BATCH];
+        let mut fresh = LaneSet::NONE;
         for k in 0..BATCH {
             self.inv_radius[k] = 1.0 / self.reduced_radius[k];
-            fresh[k] = !adhesion::usable_guess(self.root[k], self.inv_radius[k], self.jkr_c[k]);
+            fresh.flag(k, !adhesion::usable_guess(self.root[k], self.inv_radius[k], self.jkr_c[k]));
         }
-        for k in lanes_set(&fresh, self.len) {
+        for k in fresh.below(self.len) {
             self.root[k] = adhesion::fresh_start(self.overlap[k], self.inv_radius[k], self.jkr_c[k]);
         }
     }
@@ -490,6 +486,7 @@ impl Batch {
     /// The tangential spring with Coulomb slip, and its torques.
     #[inline(always)]
     fn tangential<D: NormalDamping>(&mut self, dt: f64) {
+        let mut slides = LaneSet::NONE;
         for k in 0..BATCH {
             let n = self.unit.get(k);
             let lever = [self.lever[0][k], self.lever[1][k]];
@@ -511,11 +508,11 @@ impl Batch {
             let (spring, force) = tangential::stick(&self.spring.get(k), &n, &slip, &damped, dt, &law);
             self.spring.set(k, spring);
             self.tangential.set(k, force);
-            self.slides[k] = tangential::slides(&force, &law);
+            slides.flag(k, tangential::slides(&force, &law));
         }
         // Few contacts slide at a time: the limit's square root and
         // divisions are taken for those alone.
-        for k in lanes_set(&self.slides, self.len) {
+        for k in slides.below(self.len) {
             let stiffness = self.tangential_ratio[k] * self.normal_stiffness[k];
             let law = SpringSlider { stiffness, damping: 0.0, limit: self.friction[k] * self.load[k] };
             let (spring, force) = tangential::slide(&self.tangential.get(k), &law);
@@ -535,6 +532,7 @@ impl Batch {
     /// dashpot ratio), added to the torques.
     #[inline(always)]
     fn rolling<const EPSD: bool>(&mut self, eta: f64, dt: f64) {
+        let mut capped = LaneSet::NONE;
         for k in 0..BATCH {
             let n = self.unit.get(k);
             let (radius, mu_r) = (self.reduced_radius[k], self.rolling_friction[k]);
@@ -550,7 +548,7 @@ impl Batch {
                 let (spring, torque) =
                     rolling::epsd_elastic(&self.rolling.get(k), &n, &rolling_velocity, &damped, dt, &law);
                 self.rolling.set(k, spring);
-                self.slides[k] = rolling::epsd_capped(&spring, &law);
+                capped.flag(k, rolling::epsd_capped(&spring, &law));
                 torque
             } else {
                 rolling::constant_torque(&rolling_velocity, limit)
@@ -559,7 +557,7 @@ impl Batch {
         }
         if EPSD {
             // Few springs are at the cap at a time (as with sliding above).
-            for k in lanes_set(&self.slides, self.len) {
+            for k in capped.below(self.len) {
                 let law = SpringSlider { stiffness: 0.0, damping: 0.0, limit: self.rolling_limit(k) };
                 let (spring, torque) = rolling::epsd_cap(&self.rolling.get(k), &law);
                 self.rolling.set(k, spring);
@@ -580,21 +578,33 @@ impl Batch {
     }
 }
 
-/// The lanes below `len` whose flag is set, in order: the flags are packed
-/// into bits first, so that lanes without their flag (most) cost nothing.
-#[inline(always)]
-fn lanes_set(flags: &[bool; BATCH], len: usize) -> impl Iterator<Item = usize> {
-    let mut bits = 0u32;
-    for (k, &flag) in flags[..len].iter().enumerate() {
-        bits |= u32::from(flag) << k;
+/// A set of lanes, one bit each: built in a law's loop over the lanes
+/// (the compiler keeps it in vector registers there), so that a fix-up for
+/// the few lanes that need one visits those alone.
+#[derive(Clone, Copy)]
+struct LaneSet(u32);
+
+impl LaneSet {
+    const NONE: LaneSet = LaneSet(0);
+
+    /// Adds lane `k` if `flag`.
+    #[inline(always)]
+    fn flag(&mut self, k: usize, flag: bool) {
+        self.0 |= u32::from(flag) << k;
     }
-    std::iter::from_fn(move || {
-        (bits != 0).then(|| {
-            let k = bits.trailing_zeros() as usize;
-            bits &= bits - 1;
-            k
+
+    /// The lanes in the set below `len`, in order.
+    #[inline(always)]
+    fn below(self, len: usize) -> impl Iterator<Item = usize> {
+        let mut bits = self.0 & ((1u64 << len) - 1) as u32;
+        std::iter::from_fn(move || {
+            (bits != 0).then(|| {
+                let k = bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                k
+            })
         })
-    })
+    }
 }
 
 #[cfg(test)]
