@@ -510,15 +510,14 @@ impl Batch {
             self.tangential.set(k, force);
             slides.flag(k, tangential::slides(&force, &law));
         }
-        // Few contacts slide at a time: the limit's square root and
-        // divisions are taken for those alone.
-        for k in slides.below(self.len) {
+        // The limit's square root and divisions, for the contacts that slide.
+        slides.fix_up(self.len, |k, take| {
             let stiffness = self.tangential_ratio[k] * self.normal_stiffness[k];
             let law = SpringSlider { stiffness, damping: 0.0, limit: self.friction[k] * self.load[k] };
             let (spring, force) = tangential::slide(&self.tangential.get(k), &law);
-            self.spring.set(k, spring);
-            self.tangential.set(k, force);
-        }
+            self.spring.set(k, if take { spring } else { self.spring.get(k) });
+            self.tangential.set(k, if take { force } else { self.tangential.get(k) });
+        });
         for k in 0..BATCH {
             let (n, force) = (self.unit.get(k), self.tangential.get(k));
             self.force.set(k, self.force.get(k) + force);
@@ -556,13 +555,14 @@ impl Batch {
             self.resisting.set(k, resisting);
         }
         if EPSD {
-            // Few springs are at the cap at a time (as with sliding above).
-            for k in capped.below(self.len) {
+            // In a packed bed few springs are at the cap; while spheres
+            // settle and roll past each other, about half are.
+            capped.fix_up(self.len, |k, take| {
                 let law = SpringSlider { stiffness: 0.0, damping: 0.0, limit: self.rolling_limit(k) };
                 let (spring, torque) = rolling::epsd_cap(&self.rolling.get(k), &law);
-                self.rolling.set(k, spring);
-                self.resisting.set(k, torque);
-            }
+                self.rolling.set(k, if take { spring } else { self.rolling.get(k) });
+                self.resisting.set(k, if take { torque } else { self.resisting.get(k) });
+            });
         }
         for k in 0..BATCH {
             let resisting = self.resisting.get(k);
@@ -586,6 +586,30 @@ struct LaneSet(u32);
 
 impl LaneSet {
     const NONE: LaneSet = LaneSet(0);
+
+    /// Past this many lanes in the set, [`Self::fix_up`] runs on all lanes.
+    const MANY: u32 = BATCH as u32 / 4;
+
+    /// Applies a fix-up to the set's lanes below `len`: `fix(k, take)`
+    /// computes lane `k`'s and stores it only where `take`. A few lanes are
+    /// visited alone (`take` true); more than [`Self::MANY`] cost more one at
+    /// a time, each a square root and a division or two, than every lane
+    /// in the vector units, so then every lane is visited and `take` says
+    /// whether it is in the set. Either way each taken lane gets the same
+    /// numbers.
+    #[inline(always)]
+    fn fix_up(self, len: usize, mut fix: impl FnMut(usize, bool)) {
+        let set = self.0 & ((1u64 << len) - 1) as u32;
+        if set.count_ones() > Self::MANY {
+            for k in 0..BATCH {
+                fix(k, set >> k & 1 != 0);
+            }
+        } else {
+            for k in LaneSet(set).below(len) {
+                fix(k, true);
+            }
+        }
+    }
 
     /// Adds lane `k` if `flag`.
     #[inline(always)]
