@@ -934,15 +934,10 @@ impl Loop<'_> {
             }
             return;
         }
-        let held = Held {
-            i: i as u32,
-            j: j as u32,
-            state: state as u32,
-            continuing,
-            overlap: h,
-            distance: dist,
-            separation: *n,
-        };
+        if !continuing {
+            span.pairs[state] = ContactState::default();
+        }
+        let held = Held { i: i as u32, j: j as u32, state: state as u32, overlap: h, distance: dist, separation: *n };
         if pending.hold(held) {
             self.flush_held::<D, TRACK_GAPS, false>(span, pending, owner, stats);
         }
@@ -1135,12 +1130,14 @@ impl Loop<'_> {
                 }
                 return;
             }
+            if !continuing {
+                span.walls[state] = ContactState::default();
+            }
             // A wall is a pair at unit distance along its normal, with no body beyond.
             let held = Held {
                 i: i as u32,
                 j: u32::MAX,
                 state: state as u32,
-                continuing,
                 overlap: -gap,
                 distance: 1.0,
                 separation: self.walls[w].normal(),

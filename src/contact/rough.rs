@@ -53,10 +53,9 @@ pub struct Held {
     pub i: u32,
     /// Slot of the later particle of a pair (unused for a wall).
     pub j: u32,
-    /// Index of the contact's state in the span's pair (or wall) states.
+    /// Index of the contact's state in the span's pair (or wall) states:
+    /// its last one if it touched at the previous evaluation, else cleared.
     pub state: u32,
-    /// Whether the contact touched at the previous evaluation.
-    pub continuing: bool,
     /// Overlap, m.
     pub overlap: f64,
     /// Centre distance, m (1 for a wall).
@@ -224,7 +223,8 @@ impl Batch {
         self.len = held.len();
         let n = bodies.radius.len();
         let lengths = [bodies.velocity.len(), bodies.motion.len(), bodies.spin.len(), bodies.inv_inertia.len()];
-        let in_bodies = |c: &Held| (c.i as usize) < n && (WALL || (c.j as usize) < n);
+        let in_bodies =
+            |c: &Held| (c.i as usize) < n && (WALL || (c.j as usize) < n) && (c.state as usize) < states.len();
         assert!(
             lengths.iter().all(|&l| l == n)
                 && bodies.inv_mass.len() == n
@@ -232,8 +232,9 @@ impl Batch {
                 && held.iter().all(in_bodies)
         );
         // SAFETY (every `get_unchecked` below): i < n, and j < n for a pair,
-        // the length of every body array (asserted above). A checked read
-        // per array and body was a sixth of the gather's instructions.
+        // the length of every body array, and the state index is within
+        // `states` (asserted above). A checked read per array and body was
+        // a sixth of the gather's instructions.
         let (velocity, motion, spin, inv_inertia) = (bodies.velocity, bodies.motion, bodies.spin, bodies.inv_inertia);
         let (radius, inv_mass, material) = (bodies.radius, bodies.inv_mass, bodies.material);
         // 1 / (I + m r^2) from 1 / I: for a sphere I = 2/5 m r^2.
@@ -298,7 +299,7 @@ impl Batch {
             self.lever[0][k] = lever[0];
             self.lever[1][k] = lever[1];
             self.reduced_radius[k] = reduced_radius;
-            let state = if c.continuing { states[c.state as usize] } else { ContactState::default() };
+            let state = unsafe { states.get_unchecked(c.state as usize) };
             self.spring.set(k, state.spring);
             self.rolling.set(k, state.rolling);
             self.root[k] = state.contact_root;
