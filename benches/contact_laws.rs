@@ -2,11 +2,12 @@
 //! (`cases/settle_big.toml`, 10,000 spheres, fixed step 5e-7 s, damped),
 //! one thread:
 //! 1. settling: the lattice falls onto the floor for 20 ms (40,000 steps),
-//!    frictionless and with every law on (JKR adhesion), the two a
-//!    millisecond at a time in turn. Adhesion holds the spheres that land,
-//!    so the full model carries more contacts: the table gives the touching
-//!    entries per step, averaged over the run, and the ratio of wall time per
-//!    entry-step besides that per step;
+//!    frictionless, with sliding friction alone and with every law on (JKR
+//!    adhesion), the three a millisecond at a time in turn. Friction and
+//!    adhesion stop the spheres that land from bouncing, so these models
+//!    carry more contacts: the table gives the touching entries per step,
+//!    averaged over the run, and the ratio of wall time per entry-step
+//!    besides that per step;
 //! 2. the settled bed: the frictionless run goes on to 40 ms, then every
 //!    variant starts from that packing (so all see the same contacts) and
 //!    is timed over the same steps.
@@ -62,15 +63,15 @@ fn main() {
         "settling 20 ms", "wall [s]", "entries per step", "x frictionless", "per entry-step, x"
     );
     // Side by side, a millisecond at a time in turn, so that the machine's
-    // drift hits both alike.
-    let ends = [VARIANTS[0], VARIANTS[VARIANTS.len() - 1]];
-    let mut settling: Vec<Simulation> = ends
+    // drift hits all alike.
+    let settling_variants = [VARIANTS[0], VARIANTS[1], VARIANTS[VARIANTS.len() - 1]];
+    let mut settling: Vec<Simulation> = settling_variants
         .iter()
         .map(|(_, material, contact)| {
             Simulation::new(&variant(material, contact), RunOptions::default()).expect("valid start")
         })
         .collect();
-    let mut settling_walls = [0.0; 2];
+    let mut settling_walls = [0.0; 3];
     for millisecond in 1..=20 {
         for (sim, wall) in settling.iter_mut().zip(&mut settling_walls) {
             let start = Instant::now();
@@ -80,7 +81,7 @@ fn main() {
     }
     let entries = |sim: &Simulation| sim.counters.contact_entries as f64 / sim.steps as f64;
     let (base, base_entries) = (settling_walls[0], entries(&settling[0]));
-    for ((name, _, _), (sim, &wall)) in ends.iter().zip(settling.iter().zip(&settling_walls)) {
+    for ((name, _, _), (sim, &wall)) in settling_variants.iter().zip(settling.iter().zip(&settling_walls)) {
         let per_entry = (wall / entries(sim)) / (base / base_entries);
         println!("{name:<20} {wall:>9.2} {:>16.0} {:>16.2} {per_entry:>22.2}", entries(sim), wall / base);
     }
