@@ -681,6 +681,84 @@ mod tests {
         b
     }
 
+    /// The lanes' springs, forces and torques are the one-contact laws'
+    /// (`tangential::force`, `rolling::epsd`) to the bit, whether few or
+    /// many lanes slide or are at the rolling cap: both ways of
+    /// [`LaneSet::fix_up`] run.
+    #[test]
+    fn lanes_follow_the_one_contact_laws() {
+        let laws = Laws {
+            tangential: TangentialLaw::Mindlin,
+            rolling: RollingLaw::Epsd,
+            adhesion: AdhesionLaw::Dmt,
+            rolling_damping: 0.3,
+        };
+        let dt = 1e-7;
+        let mut regimes = Vec::new();
+        // Friction (and rolling friction) coefficients per lane: a large one
+        // keeps a lane sticking (below its cap), a small one makes it slide.
+        for (sliding, capped) in [(2, 16), (16, 2), (0, 0), (5, 5)] {
+            let mut before = batch(&laws);
+            for k in 0..BATCH {
+                // Every lane touching and wound up, so that each can slide.
+                let n = before.unit.get(k);
+                before.overlap[k] = 1e-7 * (1 + k % 4) as f64;
+                before.spring.set(k, n.cross(&Vec3::new(1e-7, 2e-7, 3e-7)));
+                before.rolling.set(k, n.cross(&Vec3::new(3e-11, 1e-11, 2e-11)));
+                before.friction[k] = if k < sliding { 1e-3 } else { 1e3 };
+                before.rolling_friction[k] = if k < capped { 1e-4 } else { 1e2 };
+            }
+            let mut after = before.clone();
+            after.compute::<Viscoelastic>(&laws, dt, true);
+            let (mut slid, mut at_cap) = (0, 0);
+            for k in 0..BATCH {
+                let n = before.unit.get(k);
+                let lever = [before.lever[0][k], before.lever[1][k]];
+                let at_contact = |v: Vec3, spin: [Vec3; 2]| {
+                    let v = v - (spin[0] * lever[0] + spin[1] * lever[1]).cross(&n);
+                    v - n * n.dot(&v)
+                };
+                let slip = at_contact(before.drift.get(k), [before.spin[0].get(k), before.spin[1].get(k)]);
+                let spins = [before.spin_predicted[0].get(k), before.spin_predicted[1].get(k)];
+                let damped = at_contact(before.velocity.get(k), spins);
+                let sliding_law = SpringSlider {
+                    stiffness: before.tangential_ratio[k] * after.normal_stiffness[k],
+                    damping: after.dashpot[k] * before.tangential_damping[k],
+                    limit: before.friction[k] * after.load[k],
+                };
+                let mut spring = before.spring.get(k);
+                let (_, sticking) = tangential::stick(&spring, &n, &slip, &damped, dt, &sliding_law);
+                slid += usize::from(tangential::slides(&sticking, &sliding_law));
+                let force = tangential::force(&mut spring, &n, &slip, &damped, dt, &sliding_law);
+                assert_eq!(spring, after.spring.get(k), "lane {k} of {sliding} sliding");
+                assert_eq!(force, after.tangential.get(k), "lane {k} of {sliding} sliding");
+
+                let (radius, mu_r) = (before.reduced_radius[k], before.rolling_friction[k]);
+                let stiffness = rolling::epsd_stiffness(after.normal_stiffness[k], mu_r, radius);
+                let inertia = 1.0 / (before.inv_moments[0][k] + before.inv_moments[1][k]);
+                let rolling_law = SpringSlider {
+                    stiffness,
+                    damping: 2.0 * laws.rolling_damping * (inertia * stiffness).sqrt(),
+                    limit: mu_r * radius * after.load[k],
+                };
+                let rolling_velocity = rolling::rolling_part(&(before.spin[0].get(k) - before.spin[1].get(k)), &n);
+                let damped = rolling::rolling_part(&(spins[0] - spins[1]), &n);
+                let mut torque_spring = before.rolling.get(k);
+                let (wound, _) =
+                    rolling::epsd_elastic(&torque_spring, &n, &rolling_velocity, &damped, dt, &rolling_law);
+                at_cap += usize::from(rolling::epsd_capped(&wound, &rolling_law));
+                let torque = rolling::epsd(&mut torque_spring, &n, &rolling_velocity, &damped, dt, &rolling_law);
+                assert_eq!(torque_spring, after.rolling.get(k), "lane {k} of {capped} capped");
+                assert_eq!(torque, after.resisting.get(k), "lane {k} of {capped} capped");
+            }
+            regimes.push((sliding, slid, capped, at_cap));
+        }
+        // Each case put as many lanes in each regime as it meant to.
+        for (sliding, slid, capped, at_cap) in regimes {
+            assert_eq!((slid, at_cap), (sliding, capped));
+        }
+    }
+
     /// The AVX2 lanes give the scalar numbers to the bit, for every law.
     #[test]
     fn wide_lanes_match_the_scalar_laws() {
