@@ -1,5 +1,6 @@
 //! The drift of [`super::Drift::range`] under plain Stokes drag (decoupled
-//! runs), four particles at a time in AVX2 registers.
+//! runs) and the spin kick of [`super::Spin::range`], four particles at a
+//! time in AVX2 registers.
 //!
 //! The particle arrays hold x, y, z of each particle side by side, so four
 //! particles are twelve consecutive numbers, three registers. Each array is
@@ -10,7 +11,7 @@
 //! so the results are the same to the bit; dissipation goes into the same
 //! four partial sums. A CPU without AVX2 runs the scalar loop.
 
-use super::{Drift, DriftSums, LANES};
+use super::{Drift, DriftSums, LANES, Spin};
 use crate::particles::Vec3;
 use std::arch::x86_64::*;
 
@@ -207,5 +208,43 @@ pub(super) unsafe fn drift<const SPEED: bool>(
     // SAFETY: `probes` holds four f64.
     unsafe { _mm256_storeu_pd(probes.as_mut_ptr(), probe) };
     sums.finite &= probes.iter().all(|p| *p == 0.0);
+    blocks
+}
+
+/// Kicks (and with `DRAG` decays) the angular velocities `w` of the slots
+/// `first..` in whole blocks of four, and returns where the scalar loop
+/// takes over.
+///
+/// # Safety
+/// The CPU must have AVX2.
+#[target_feature(enable = "avx2")]
+pub(super) unsafe fn spin<const DRAG: bool>(step: &Spin<'_>, first: usize, w: &mut [Vec3]) -> usize {
+    let n = w.len();
+    let span = first..first + n;
+    let (torque, inv_inertia) = (&step.torque[span.clone()], &step.inv_inertia[span.clone()]);
+    let decay = if DRAG { &step.decay[span.clone()] } else { &[][..] };
+    let fluid_spin = if step.fluid_spin.is_empty() { &[][..] } else { &step.fluid_spin[span] };
+    let blocks = n / LANES * LANES;
+    let zero = _mm256_setzero_pd();
+    let still = Lanes { x: zero, y: zero, z: zero };
+    let (owed, half) = (_mm256_set1_pd(step.owed), _mm256_set1_pd(step.half));
+    for k in (0..blocks).step_by(LANES) {
+        let (t, inv) = (load(torque, k), load4(inv_inertia, k));
+        let kicked = add(add(load(w, k), scale(t, _mm256_mul_pd(inv, owed))), scale(t, _mm256_mul_pd(inv, half)));
+        let next = if DRAG {
+            let fluid = if fluid_spin.is_empty() { still } else { load(fluid_spin, k) };
+            let decayed = add(fluid, scale(sub(kicked, fluid), load4(decay, k)));
+            // The scalar loop's `inv_inertia > 0.0` (false for NaN).
+            let turns = _mm256_cmp_pd::<_CMP_GT_OQ>(inv, zero);
+            Lanes {
+                x: _mm256_blendv_pd(kicked.x, decayed.x, turns),
+                y: _mm256_blendv_pd(kicked.y, decayed.y, turns),
+                z: _mm256_blendv_pd(kicked.z, decayed.z, turns),
+            }
+        } else {
+            kicked
+        };
+        store(next, w, k);
+    }
     blocks
 }

@@ -117,7 +117,8 @@ pub struct Integrator {
     /// rotational relaxation time tau_r = I / (8 pi mu r^3) = 0.3 tau.
     spin_decay: Vec<f64>,
     for_step: f64,
-    /// Run the drift's AVX2 kernel (where the CPU has AVX2; same results).
+    /// Run the AVX2 kernels of the drift and the spin kick (where the CPU
+    /// has AVX2; same results).
     wide: bool,
     /// Time (s) of the last force and torque not yet given to the
     /// velocities: the closing half kick, deferred into the next step's
@@ -160,8 +161,8 @@ pub const SPIN_RELAXATION_RATIO: f64 = 0.3;
 
 impl Integrator {
     /// The same integrator restricted to its scalar kernels (`false`), or
-    /// allowed the AVX2 kernel where the CPU has it (`true`): the two give
-    /// the same numbers to the bit, which a test checks.
+    /// allowed the AVX2 kernels where the CPU has it (`true`): the two give
+    /// the same numbers to the bit, which tests check.
     pub fn with_vector_kernels(mut self, allowed: bool) -> Self {
         self.wide = allowed && has_avx2();
         self
@@ -284,13 +285,11 @@ impl Integrator {
         let (torque, inv_inertia) = (&torque[..n], &inv_inertia[..n]);
         let decay = &self.spin_decay[..if drag { n } else { 0 }];
         let fluid_spin = &fluid_spin[..if fluid_spin.len() == n { n } else { 0 }];
-        let spin = Spin { torque, inv_inertia, decay, fluid_spin, owed, half };
+        let spin = Spin { torque, inv_inertia, decay, fluid_spin, owed, half, wide: self.wide };
         if parallel {
-            angular_velocity.par_iter_mut().enumerate().for_each(|(k, w)| spin.update(k, w, drag));
+            angular_velocity.par_chunks_mut(CHUNK).enumerate().for_each(|(c, w)| spin.range(c * CHUNK, w, drag));
         } else {
-            for (k, w) in angular_velocity.iter_mut().enumerate() {
-                spin.update(k, w, drag);
-            }
+            spin.range(0, angular_velocity, drag);
         }
     }
 
@@ -339,9 +338,28 @@ struct Spin<'a> {
     /// The owed closing kick and the opening half kick, s.
     owed: f64,
     half: f64,
+    /// Whether the AVX2 kernel runs whole blocks of four.
+    wide: bool,
 }
 
 impl Spin<'_> {
+    /// Kicks (and with `drag` decays) the angular velocities `w` of the
+    /// slots `first..first + w.len()`: whole blocks of four in the AVX2
+    /// kernel where the CPU has it (the same numbers to the bit), the rest
+    /// one by one.
+    fn range(&self, first: usize, w: &mut [Vec3], drag: bool) {
+        let mut start = 0;
+        #[cfg(target_arch = "x86_64")]
+        if self.wide {
+            // SAFETY: `wide` is set only where the CPU has AVX2.
+            start =
+                unsafe { if drag { avx2::spin::<true>(self, first, w) } else { avx2::spin::<false>(self, first, w) } };
+        }
+        for (k, w) in w.iter_mut().enumerate().skip(start) {
+            self.update(first + k, w, drag);
+        }
+    }
+
     /// Kicks slot `k`'s angular velocity `w` (rad/s) and, with `drag`,
     /// decays it towards the fluid's spin.
     #[inline(always)]
@@ -662,6 +680,49 @@ mod tests {
             assert_eq!(scalar.position_low, wide.position_low);
             assert_eq!(scalar.velocity, wide.velocity);
             assert_eq!(scalar.speed, wide.speed);
+        }
+    }
+
+    /// The AVX2 spin kick (where this CPU has it) and the scalar loop give
+    /// the same angular velocities to the bit: with and without drag,
+    /// decoupled and with a fluid spin, a fixed particle (1/I = 0) in a
+    /// block, and a count that is not a whole number of blocks.
+    #[test]
+    fn vector_and_scalar_spin_kicks_agree_to_the_bit() {
+        for (drag, coupled) in [(false, false), (true, false), (true, true)] {
+            let mut p = Particles::default();
+            for k in 0..103 {
+                let s = k as f64;
+                let position = Vec3::new(1e-3 * s, 0.0, 1e-3);
+                p.push(0, 5e-5 * (1.0 + 0.01 * s), 2500.0, position, Vec3::zeros());
+                p.relaxation_time[k] = relaxation_time(p.mass[k], p.radius[k], 1e-3);
+            }
+            p.inv_mass[6] = 0.0;
+            let spins = (0..p.len()).map(|k| Vec3::new((k as f64 * 0.3).sin(), 2.0, -(k as f64)) * 10.0).collect();
+            p.enable_rotation(spins);
+            if coupled {
+                p.enable_coupling();
+            }
+            for k in 0..p.len() {
+                let s = k as f64;
+                p.torque[k] = Vec3::new((s * 1.1).cos(), (s * 0.2).sin(), 0.5) * 1e-12;
+                if coupled {
+                    p.fluid_spin[k] = Vec3::new(0.0, s, -1.0);
+                }
+            }
+            let body = BodyForces { gravity: vec![Vec3::new(0.0, 0.0, -9.81)], drag };
+            let (mut scalar, mut wide) = (p.clone(), p.clone());
+            let mut plain = Integrator::default().with_vector_kernels(false);
+            let mut vector = Integrator::default();
+            for _ in 0..3 {
+                plain.kick_drift(&mut scalar, &body, 1e-6, &[], false, false);
+                vector.kick_drift(&mut wide, &body, 1e-6, &[], false, false);
+                // As a run does: the closing half kick is owed to the next step's.
+                plain.defer_kick(1e-6);
+                vector.defer_kick(1e-6);
+            }
+            assert_eq!(scalar.angular_velocity, wide.angular_velocity, "drag {drag}, coupled {coupled}");
+            assert_eq!(scalar.angular_velocity[6], p.angular_velocity[6], "the fixed particle kept its spin");
         }
     }
 
