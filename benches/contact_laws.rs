@@ -17,6 +17,7 @@
 //! rounds of each round's step time over the frictionless one.
 //!
 //!     cargo bench --bench contact_laws -- [steps per round] [rounds]
+//!     cargo bench --bench contact_laws -- settling     # part 1 alone
 
 use sedem::case::Case;
 use sedem::particles::Vec3;
@@ -26,6 +27,8 @@ use std::time::Instant;
 const CASE: &str = include_str!("../cases/settle_big.toml");
 /// The material line of the scene that the variants extend.
 const MATERIAL: &str = "modulus = 1.0e7\n";
+/// The step line of the scene's `[run]` table.
+const STEP: &str = "time_step = 5.0e-7\n";
 
 /// (name, material keys, `[contact]` table).
 const VARIANTS: [(&str, &str, &str); 6] = [
@@ -50,14 +53,27 @@ const VARIANTS: [(&str, &str, &str); 6] = [
 ];
 
 fn variant(material: &str, contact: &str) -> Case {
-    let text = CASE.replace(MATERIAL, &format!("{MATERIAL}restitution = 0.5\n{material}"));
+    assert!(CASE.contains(MATERIAL) && CASE.contains(STEP), "the scene has the lines the variants extend");
+    let text = CASE
+        .replace(MATERIAL, &format!("{MATERIAL}restitution = 0.5\n{material}"))
+        // The settled bed must not stop stepping as at rest.
+        .replace(STEP, &format!("{STEP}rest_tolerance = 0.0\n"));
     Case::parse(&format!("{text}\n[contact]\n{contact}"), "settle_big").expect("the variant is valid")
 }
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).filter(|a| a != "--bench").collect();
+    settling();
+    if args.first().is_some_and(|a| a == "settling") {
+        return;
+    }
     let steps: u64 = args.first().and_then(|s| s.parse().ok()).unwrap_or(250);
     let rounds: usize = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(20);
+    settled_bed(steps, rounds);
+}
+
+/// Part 1: the three variants settle for 20 ms.
+fn settling() {
     println!(
         "{:<20} {:>9} {:>16} {:>16} {:>22}",
         "settling 20 ms", "wall [s]", "entries per step", "x frictionless", "per entry-step, x"
@@ -85,6 +101,11 @@ fn main() {
         let per_entry = (wall / entries(sim)) / (base / base_entries);
         println!("{name:<20} {wall:>9.2} {:>16.0} {:>16.2} {per_entry:>22.2}", entries(sim), wall / base);
     }
+}
+
+/// Part 2: every variant from the frictionless settled bed, `rounds` blocks
+/// of `steps` steps each in turn.
+fn settled_bed(steps: u64, rounds: usize) {
     let mut bed = Simulation::new(&variant("", ""), RunOptions::default()).expect("valid start");
     bed.advance_to(0.04).expect("stable");
     let slots = bed.particles.slots_by_id(bed.initial_count);
@@ -108,11 +129,12 @@ fn main() {
     let mut walls = vec![Vec::new(); VARIANTS.len()];
     for _ in 0..rounds {
         for (sim, wall) in sims.iter_mut().zip(&mut walls) {
-            let start = Instant::now();
-            for _ in 0..steps {
-                sim.step(f64::INFINITY).expect("stable");
-            }
+            // As a run steps: `advance_to` defers each step's closing kick
+            // into the next one's opening kick.
+            let (start, first) = (Instant::now(), sim.steps);
+            sim.advance_to(sim.time + steps as f64 * sim.current_step()).expect("stable");
             wall.push(start.elapsed().as_secs_f64());
+            assert_eq!(sim.steps - first, steps, "a block runs its steps");
         }
     }
     let median = |mut v: Vec<f64>| {
