@@ -217,7 +217,13 @@ fn check_command(path: PathBuf) -> ExitCode {
     println!("  Stokes relaxation time {:.4e} .. {:.4e} s", f.relaxation_range.0, f.relaxation_range.1);
     println!("  expected impact speed  {:.4e} m/s ({})", f.impact_speed.0, f.impact_speed.1);
     println!("  Hertz collision time   {:.4e} s at that speed, stiffest pair", f.collision_time);
-    println!("  stable fixed step      < {:.4e} s (a quarter of the collision time)", f.stable_step);
+    if f.adhesive_collision_time.is_finite() {
+        println!(
+            "  adhesive collision     {:.4e} s at that speed, drawn in by the adhesion",
+            f.adhesive_collision_time
+        );
+    }
+    println!("  stable fixed step      < {:.4e} s (a quarter of the shorter collision time)", f.stable_step);
     println!("  time step              {:.4e} s: {}", f.step, f.step_reason);
     println!("  contact model          {}", sim.contact.describe());
     println!(

@@ -3,8 +3,8 @@
 //! (none in the decoupled model: the fluid is at rest and its drag is part
 //! of the exact drift), integrate (second half), step control, checks.
 
-use crate::case::{Case, CaseError, FluidFaceSpec, TimeStepSpec};
-use crate::contact::{ContactModel, ContactStats, Horizon, closing_time, normal};
+use crate::case::{AdhesionLaw, Case, CaseError, FluidFaceSpec, TimeStepSpec};
+use crate::contact::{ContactModel, ContactStats, Horizon, adhesion, closing_time, normal};
 use crate::feed::Feed;
 use crate::fluid::grid::{FluidFace, Grid};
 use crate::fluid::{Fluid, FluidSettings, interval_velocity};
@@ -87,7 +87,11 @@ pub struct Figures {
     pub impact_speed: (f64, &'static str),
     /// Hertz collision time of the stiffest pair at that speed, s.
     pub collision_time: f64,
-    /// Largest stable fixed step (collision time / 4), s.
+    /// With adhesion, the collision time of the stiffest pair at that speed
+    /// drawn in by the adhesive pull, shorter than Hertz's (s; infinite
+    /// without adhesion).
+    pub adhesive_collision_time: f64,
+    /// Largest stable fixed step (the shorter collision time / 4), s.
     pub stable_step: f64,
     /// The step the run starts with (auto) or keeps (fixed), s.
     pub step: f64,
@@ -246,12 +250,17 @@ impl Simulation {
                         ));
                     }
                     if dt > figures_base.stable_step {
+                        let (time, kind) = if figures_base.adhesive_collision_time < figures_base.collision_time {
+                            (figures_base.adhesive_collision_time, "adhesive")
+                        } else {
+                            (figures_base.collision_time, "Hertz")
+                        };
                         return Err(CaseError::new(
                             "run.time_step",
                             format!(
                                 "the fixed step {dt:.3e} s exceeds the stability bound {:.3e} s (a quarter of the \
-                             {:.3e} s Hertz collision time at the expected impact speed {:.3e} m/s)",
-                                figures_base.stable_step, figures_base.collision_time, figures_base.impact_speed.0
+                             {time:.3e} s {kind} collision time at the expected impact speed {:.3e} m/s)",
+                                figures_base.stable_step, figures_base.impact_speed.0
                             ),
                             format!("use time_step = \"auto\" or a step below {:.3e} s", figures_base.stable_step),
                         ));
@@ -752,6 +761,41 @@ fn stiffest_measure(p: &Particles, contact: &ContactModel) -> f64 {
     pair.max(wall).powi(2)
 }
 
+/// Collision time (s) of the stiffest adhesive impact at closing speed
+/// `speed` (m/s): a smallest particle against another or a wall, at the
+/// largest modulus and work of adhesion, from the stiffness at the peak of
+/// an undamped impact that the pull draws in beyond Hertz's (infinite
+/// without adhesion). DMT: the Hertz impact with the same peak overlap;
+/// JKR: the half period of the linear spring 1.5 E a at the peak contact
+/// radius a, as the step control sees a JKR contact.
+fn adhesive_collision_time(p: &Particles, contact: &ContactModel, speed: f64) -> f64 {
+    let work = contact.table.max_work();
+    let Some(k) = (0..p.len()).min_by(|&a, &b| p.radius[a].total_cmp(&p.radius[b])) else {
+        return f64::INFINITY;
+    };
+    if work <= 0.0 || contact.laws.adhesion == AdhesionLaw::Off {
+        return f64::INFINITY;
+    }
+    let modulus = contact.table.max_modulus();
+    // (R*, m*) of a smallest pair and of a smallest particle on a wall.
+    let (r, m) = (p.radius[k], p.mass[k]);
+    let collision = |reduced_radius: f64, reduced_mass: f64| match contact.laws.adhesion {
+        AdhesionLaw::Dmt => {
+            let stiffness = normal::stiffness(modulus, reduced_radius);
+            let pull = adhesion::dmt_pull_off(work, reduced_radius);
+            let peak = adhesion::dmt_peak_overlap(stiffness, pull, reduced_mass, speed);
+            let equivalent_speed = (0.8 * stiffness * peak * peak * peak.sqrt() / reduced_mass).sqrt();
+            normal::collision_time(stiffness, reduced_mass, equivalent_speed)
+        }
+        _ => {
+            let jkr = adhesion::Jkr { modulus, reduced_radius, work };
+            let spring = 1.5 * modulus * jkr.peak_radius(reduced_mass, speed);
+            std::f64::consts::PI * (reduced_mass / spring).sqrt()
+        }
+    };
+    collision(0.5 * r, 0.5 * m).min(collision(r, m))
+}
+
 fn derive_figures(case: &Case, p: &Particles, body: &BodyForces, contact: &ContactModel, domain: &Domain) -> Figures {
     let range = |v: &[f64]| v.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &x| (lo.min(x), hi.max(x)));
     let mass_range = range(&p.mass);
@@ -777,13 +821,15 @@ fn derive_figures(case: &Case, p: &Particles, body: &BodyForces, contact: &Conta
     } else {
         f64::INFINITY
     };
-    let stable_step = (collision_time / 4.0).min(case.file.run.end_time);
+    let adhesive_collision_time = adhesive_collision_time(p, contact, impact_speed.0);
+    let stable_step = (collision_time.min(adhesive_collision_time) / 4.0).min(case.file.run.end_time);
     Figures {
         particles: p.len(),
         mass_range,
         relaxation_range,
         impact_speed,
         collision_time,
+        adhesive_collision_time,
         stable_step,
         step: 0.0,
         step_reason: String::new(),

@@ -530,3 +530,73 @@ output_interval = 1.0e-3
     println!("spin after {:.3e} s ({:.1} tau_r): relative error {error:.3e}", sim.time, sim.time / (0.3 * tau));
     assert!(error < 1e-12, "spin off by {error:.3e}");
 }
+
+/// A 10 um glass sphere of the paper's modulus settling in water onto the
+/// floor, with strong adhesion (`law`, w = 1e-2 J/m^2), a step `time_step`
+/// (s; None: automatic) and restitution 0.5.
+fn strongly_adhesive_landing(law: &str, time_step: Option<f64>) -> Result<Simulation, sedem::case::CaseError> {
+    let step = time_step.map_or(String::new(), |dt| format!("time_step = {dt:e}"));
+    let text = format!(
+        r#"
+[domain]
+min = [0.0, 0.0, 0.0]
+max = [5.0e-5, 5.0e-5, 5.0e-5]
+[fluid]
+viscosity = 1.0e-3
+[[material]]
+name = "glass"
+density = 2500.0
+modulus = 1.0e11
+restitution = 0.5
+work_of_adhesion = 1.0e-2
+[contact]
+adhesion = "{law}"
+[[particles]]
+layout = "explicit"
+material = "glass"
+diameter = 1.0e-5
+positions = [[2.5e-5, 2.5e-5, 5.05e-6]]
+[run]
+end_time = 2.0e-3
+output_interval = 1.0e-4
+{step}
+"#
+    );
+    Simulation::new(&Case::parse(&text, "landing").expect("valid case"), RunOptions::default())
+}
+
+/// The adhesive pull draws a landing sphere in beyond Hertz's peak overlap
+/// at its settling speed, into a stiffer contact: here DMT's and JKR's
+/// collision times are 0.43 and 0.30 of Hertz's. A fixed step at the Hertz
+/// bound (a quarter of its collision time) leaves that contact
+/// unresolved: the sphere bounced off the floor again and again instead of
+/// sticking (it fell at its settling speed 65-77 nm above the floor at the
+/// end). The bound now includes the adhesive contact: the Hertz bound is
+/// refused, naming `run.time_step`, and at the largest step accepted the
+/// sphere sticks at the overlap the automatic step (a 40th of the Hertz
+/// collision time) finds, within 1e-9: both come to rest at the contact's
+/// equilibrium with the weight (they agree to the bit here).
+#[test]
+fn adhesive_sphere_sticks_at_the_largest_accepted_fixed_step() {
+    let r = 5e-6;
+    for law in ["dmt", "jkr"] {
+        let mut auto = strongly_adhesive_landing(law, None).expect("valid start");
+        let (hertz, adhesive) = (auto.figures.collision_time, auto.figures.adhesive_collision_time);
+        assert!(adhesive < 0.5 * hertz, "{law}: adhesive collision {adhesive:.3e} s, Hertz {hertz:.3e} s");
+        assert!((auto.figures.stable_step / (adhesive / 4.0) - 1.0).abs() < 1e-12);
+        let refused =
+            strongly_adhesive_landing(law, Some(0.99 * hertz / 4.0)).err().expect("the Hertz bound is refused");
+        assert_eq!(refused.key, "run.time_step", "{law}: {refused}");
+        let mut fixed =
+            strongly_adhesive_landing(law, Some(0.99 * auto.figures.stable_step)).expect("the bound is accepted");
+        let mut rest = Vec::new();
+        for sim in [&mut auto, &mut fixed] {
+            sim.advance_to(2.0e-3).expect("stable");
+            let (overlap, speed) = (r - centre(sim).z, sim.particles.velocity[0].norm());
+            println!("{law}: step {:.3e} s: overlap {overlap:.6e} m, speed {speed:.3e} m/s", sim.current_step());
+            assert!(sim.last_stats.touching == 1 && speed < 1e-9, "{law}: the sphere does not stick");
+            rest.push(overlap);
+        }
+        assert!((rest[1] / rest[0] - 1.0).abs() < 1e-9, "{law}: rest overlaps {rest:?}");
+    }
+}

@@ -22,6 +22,40 @@ pub fn dmt_pull_off(work: f64, reduced_radius: f64) -> f64 {
     2.0 * PI * work * reduced_radius
 }
 
+/// DMT: largest overlap (m) of an undamped impact at closing speed `speed`
+/// (m/s) between bodies of reduced mass `reduced_mass` (kg), with Hertz
+/// stiffness K = `stiffness` (N/m^1.5) and constant pull `pull` (N) while
+/// they overlap: the root of 2/5 K h^(5/2) - pull h = 1/2 m* v^2 past the
+/// minimum of the left side. The pull draws the bodies in beyond Hertz's
+/// peak, so the contact gets stiffer than the impact speed alone says.
+pub fn dmt_peak_overlap(stiffness: f64, pull: f64, reduced_mass: f64, speed: f64) -> f64 {
+    let kinetic = 0.5 * reduced_mass * speed * speed;
+    let excess = |h: f64| 0.4 * stiffness * h * h * h.sqrt() - pull * h - kinetic;
+    let minimum = (pull / stiffness).powf(2.0 / 3.0);
+    let floor = minimum.max(crate::contact::normal::peak_overlap(stiffness, reduced_mass, speed));
+    rising_root(excess, minimum, floor)
+}
+
+/// The root of `f` above `low`, where `f` rises from below zero through
+/// it, by bisection from a bracket found by doubling from `start` (> 0).
+fn rising_root(f: impl Fn(f64) -> f64, low: f64, start: f64) -> f64 {
+    let (mut lo, mut hi) = (low, start.max(low));
+    if !(hi > 0.0 && hi.is_finite()) {
+        return hi;
+    }
+    while f(hi) <= 0.0 && hi.is_finite() {
+        (lo, hi) = (hi, 2.0 * hi);
+    }
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if mid <= lo || mid >= hi {
+            break;
+        }
+        if f(mid) > 0.0 { hi = mid } else { lo = mid }
+    }
+    hi
+}
+
 /// JKR pull-off force 3/2 pi w R* (N).
 pub fn jkr_pull_off(work: f64, reduced_radius: f64) -> f64 {
     1.5 * PI * work * reduced_radius
@@ -159,21 +193,40 @@ impl Jkr {
         -self.zero_load_radius().powi(2) / (2.0 * 6f64.cbrt() * self.reduced_radius)
     }
 
-    /// Work (J) needed to pull a made contact apart from zero overlap to
-    /// its separation: the energy an impact loses to the JKR loop. In
-    /// closed form from F(a) and delta'(a), which are sums of powers of a.
-    pub fn separation_work(&self) -> f64 {
+    /// An antiderivative of F(a) delta'(a) da, the work (J) the contact
+    /// force does along the branch: in closed form, as F(a) and delta'(a)
+    /// are sums of powers of a.
+    fn work_integral(&self, a: f64) -> f64 {
         let (r, c) = (self.reduced_radius, self.c());
         let a_coef = self.modulus / r;
         let b_coef = (6.0 * PI * self.work * self.modulus).sqrt();
         // F delta' = (A a^3 - B a^1.5)(2a / R - c a^-0.5 / 2)
-        let integral = |a: f64| {
-            0.4 * a_coef / r * a.powi(5) - (0.5 * a_coef * c + 2.0 * b_coef / r) * (2.0 / 7.0) * a.powf(3.5)
-                + 0.25 * b_coef * c * a * a
-        };
-        let a_zero = (r * c).powf(2.0 / 3.0);
+        0.4 * a_coef / r * a.powi(5) - (0.5 * a_coef * c + 2.0 * b_coef / r) * (2.0 / 7.0) * a.powf(3.5)
+            + 0.25 * b_coef * c * a * a
+    }
+
+    /// Contact radius (m) at zero overlap, where a contact is made: (R* c)^(2/3).
+    fn touching_radius(&self) -> f64 {
+        (self.reduced_radius * self.c()).powf(2.0 / 3.0)
+    }
+
+    /// Work (J) needed to pull a made contact apart from zero overlap to
+    /// its separation: the energy an impact loses to the JKR loop.
+    pub fn separation_work(&self) -> f64 {
         let a_break = self.zero_load_radius() / 36f64.cbrt();
-        -(integral(a_zero) - integral(a_break))
+        -(self.work_integral(self.touching_radius()) - self.work_integral(a_break))
+    }
+
+    /// Largest contact radius (m) of an undamped impact made at zero
+    /// overlap with closing speed `speed` (m/s) between bodies of reduced
+    /// mass `reduced_mass` (kg): where the work done against the contact
+    /// since it was made equals 1/2 m* v^2, past the zero-load radius (the
+    /// adhesion first draws the bodies in).
+    pub fn peak_radius(&self, reduced_mass: f64, speed: f64) -> f64 {
+        let kinetic = 0.5 * reduced_mass * speed * speed;
+        let made = self.work_integral(self.touching_radius());
+        let a0 = self.zero_load_radius();
+        rising_root(|a| self.work_integral(a) - made - kinetic, a0, 2.0 * a0)
     }
 
     /// Impact speed (m/s) below which a pair of reduced mass `reduced_mass`
@@ -226,6 +279,54 @@ mod tests {
         assert!((min / -pull_off - 1.0).abs() < 1e-8, "{min:e} vs {pull_off:e}");
         assert!((jkr.force(a0)).abs() < 1e-12 * pull_off);
         assert!(jkr.overlap(a_break) < 0.0 && (jkr.overlap(a_break) / jkr.separation_overlap() - 1.0).abs() < 1e-12);
+    }
+
+    /// The DMT peak balances the impact's energy (to 1e-12 of the larger of
+    /// the kinetic energy and the pull's work, the terms that cancel).
+    /// Without pull it is Hertz's peak; at zero speed it is the root of
+    /// 2/5 K h^(3/2) = pull, (5 pull / 2K)^(2/3).
+    #[test]
+    fn dmt_peak_overlap_balances_the_impact_energy() {
+        let (stiffness, mass) = (2.2e8, 6.5e-13);
+        let pull = dmt_pull_off(1e-2, 2.5e-6);
+        for speed in [1e-5, 1.4e-4, 1e-2] {
+            let h = dmt_peak_overlap(stiffness, pull, mass, speed);
+            let kinetic = 0.5 * mass * speed * speed;
+            let balance = 0.4 * stiffness * h.powf(2.5) - pull * h - kinetic;
+            let scale = kinetic.max(pull * h);
+            assert!(balance.abs() < 1e-12 * scale, "v = {speed:e}: off by {balance:e} J of {scale:e} J");
+            let hertz = crate::contact::normal::peak_overlap(stiffness, mass, speed);
+            assert!(h > hertz);
+            let without = dmt_peak_overlap(stiffness, 0.0, mass, speed);
+            assert!((without / hertz - 1.0).abs() < 1e-12, "v = {speed:e}");
+        }
+        let at_rest = dmt_peak_overlap(stiffness, pull, mass, 0.0);
+        assert!((at_rest / (2.5 * pull / stiffness).powf(2.0 / 3.0) - 1.0).abs() < 1e-12);
+    }
+
+    /// The JKR peak radius: the trapezoid integral of F over the overlap
+    /// from the made contact (zero overlap) to its peak equals the impact's
+    /// kinetic energy (to the quadrature's 1e-6), and the peak lies past
+    /// the zero-load radius even at zero speed.
+    #[test]
+    fn jkr_peak_radius_balances_the_impact_energy() {
+        let jkr = contact();
+        let mass = 6.5e-10;
+        for speed in [0.0, 1e-3, 1e-1] {
+            let peak = jkr.peak_radius(mass, speed);
+            assert!(peak > jkr.zero_load_radius());
+            let made = jkr.contact_radius(0.0);
+            let n = 400_000;
+            let mut work = 0.0;
+            for k in 0..n {
+                let (a1, a2) =
+                    (made + (peak - made) * k as f64 / n as f64, made + (peak - made) * (k + 1) as f64 / n as f64);
+                work += 0.5 * (jkr.force(a1) + jkr.force(a2)) * (jkr.overlap(a2) - jkr.overlap(a1));
+            }
+            let kinetic = 0.5 * mass * speed * speed;
+            let scale = kinetic.max(jkr.separation_work());
+            assert!((work - kinetic).abs() < 1e-6 * scale, "v = {speed:e}: {work:e} J against {kinetic:e} J");
+        }
     }
 
     /// The closed-form separation work equals the trapezoid integral of -F

@@ -204,6 +204,11 @@ impl PairTable {
     pub fn max_modulus(&self) -> f64 {
         self.modulus.iter().chain(&self.wall_modulus).fold(0.0, |m, &e| m.max(e))
     }
+
+    /// Largest pair or wall work of adhesion, J/m^2.
+    pub fn max_work(&self) -> f64 {
+        self.surface.iter().chain(&self.wall_surface).fold(0.0, |m, s| m.max(s.work))
+    }
 }
 
 /// What the force loop learned about the contacts, for step control and
