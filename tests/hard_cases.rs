@@ -136,6 +136,72 @@ output_interval = 5.0e-3
     assert!(run_stably(text) < 0.01);
 }
 
+/// A sphere striking an adhesive, frictional bed at 0.6 m/s, obliquely and
+/// spinning at 5,000 rad/s, with every law on (JKR, Mindlin, EPSD), at the
+/// largest fixed step the case accepts (0.99 of the bound). The stiffest
+/// modes there are the tangential spring acting through the spins (~1.7
+/// times the normal frequency) and the adhesive contact drawn in at impact.
+/// The struck sphere must also stay: adhesion holds it on the bed.
+#[test]
+fn spinning_oblique_impact_on_an_adhesive_frictional_bed_at_the_step_bound_runs_stably() {
+    let text = r#"
+[domain]
+min = [0.0, 0.0, 0.0]
+max = [6.0006e-4, 6.0006e-4, 1.0e-3]
+[domain.boundaries]
+x_min = "periodic"
+x_max = "periodic"
+y_min = "periodic"
+y_max = "periodic"
+[fluid]
+viscosity = 1.0e-3
+[[material]]
+name = "glass"
+density = 2500.0
+modulus = 1.0e9
+restitution = 0.5
+friction = 0.5
+rolling_friction = 0.1
+work_of_adhesion = 1.0e-4
+[contact]
+tangential = "mindlin"
+rolling = "epsd"
+adhesion = "jkr"
+[[particles]]
+layout = "lattice"
+material = "glass"
+diameter = 1.0e-4
+origin = [5.0e-5, 5.0e-5, 5.0001e-5]
+spacing = 1.0001e-4
+counts = [6, 6, 2]
+[[particles]]
+layout = "explicit"
+material = "glass"
+diameter = 1.0e-4
+positions = [[3.0e-4, 3.2e-4, 4.0e-4]]
+velocities = [[0.3, 0.1, -0.5]]
+angular_velocities = [[0.0, 5.0e3, 0.0]]
+[run]
+end_time = 0.03
+output_interval = 1.0e-3
+"#;
+    let case = Case::parse(text, "hard").expect("valid case");
+    let bound = Simulation::new(&case, RunOptions::default()).expect("valid start").figures.stable_step;
+    let at_bound = format!("{text}time_step = {:e}\n", 0.99 * bound);
+    assert!(run_stably(&at_bound) < 0.01);
+    let mut sim = Simulation::new(&Case::parse(&at_bound, "hard").expect("valid case"), RunOptions::default())
+        .expect("valid start");
+    sim.advance_to(0.03).unwrap_or_else(|e| panic!("{e}"));
+    let top =
+        (0..sim.particles.len()).max_by(|&a, &b| sim.particles.position[a].z.total_cmp(&sim.particles.position[b].z));
+    let top = top.expect("particles");
+    assert!(
+        sim.particles.position[top].z < 3.0e-4,
+        "the struck sphere left the bed: z = {:e} m",
+        sim.particles.position[top].z
+    );
+}
+
 /// Runs a coupled case to its end, checking after every fluid step that
 /// particle and fluid speeds stay below `speed_bound` (m/s) and that the
 /// continuity residual stays within the CG tolerance. Returns the fluid.
