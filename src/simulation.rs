@@ -225,6 +225,19 @@ impl Simulation {
             particles.enable_wall_history(domain.walls.len());
         }
         let skin = case.file.run.neighbor_skin * d_max;
+        // A made JKR contact holds out to its separation distance; a list
+        // rebuilt while it is stretched that far must still hold the pair.
+        if contact.reach() >= skin {
+            return Err(CaseError::new(
+                "run.neighbor_skin",
+                format!(
+                    "the skin {skin:.3e} m is not beyond the JKR separation distance {:.3e} m of the most adhesive \
+                     pair: a stretched contact would be lost when the neighbour list is rebuilt",
+                    contact.reach()
+                ),
+                format!("raise run.neighbor_skin above {:.3e}", contact.reach() / d_max),
+            ));
+        }
         for axis in 0..3 {
             let length = domain.lengths()[axis];
             if domain.periodic[axis] && length < 2.0 * (d_max + skin) {

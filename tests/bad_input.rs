@@ -398,3 +398,17 @@ fn inflow_pressure_without_a_medium_or_with_a_rate_is_refused_with_key_and_fix()
         &["fluid.inflow_pressure", "[filter]"],
     );
 }
+
+/// A JKR contact holds until it is stretched to its separation distance; a
+/// neighbour skin shorter than that would drop a stretched pair at a list
+/// rebuild (a sphere held under 0.99 of its pull-off force came off a wall
+/// that way), so it is refused.
+#[test]
+fn skin_shorter_than_the_jkr_reach_is_refused_with_key_and_fix() {
+    let adhesive = edit("modulus = 1.0e11", "modulus = 1.0e11\nwork_of_adhesion = 0.05");
+    let text = format!(
+        "{}\n[contact]\nadhesion = \"jkr\"\n",
+        adhesive.replacen("time_step = \"auto\"", "time_step = \"auto\"\nneighbor_skin = 1.0e-6", 1)
+    );
+    assert_run_refused("skin_shorter_than_the_jkr_reach", &text, &["run.neighbor_skin", "JKR separation distance"]);
+}

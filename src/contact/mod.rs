@@ -353,6 +353,13 @@ impl ContactModel {
         }
     }
 
+    /// How far apart (m, a positive gap) a made contact can still hold: the
+    /// largest JKR separation distance of the case's pairs and walls (zero
+    /// without JKR).
+    pub fn reach(&self) -> f64 {
+        self.reach
+    }
+
     /// Whether contacts exert torques, so the particles must rotate.
     pub fn rotates(&self) -> bool {
         self.laws.any()
