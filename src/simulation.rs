@@ -762,10 +762,15 @@ pub fn fluid_step_limit(figures: &Figures, cell: f64) -> (f64, String) {
     )
 }
 
+/// Slot of a smallest particle (None without particles).
+fn smallest_particle(p: &Particles) -> Option<usize> {
+    (0..p.len()).min_by(|&a, &b| p.radius[a].total_cmp(&p.radius[b]))
+}
+
 /// (K/m*)^2 of the stiffest pair the particles can form (a smallest
 /// particle against a smallest particle or against a wall).
 fn stiffest_measure(p: &Particles, contact: &ContactModel) -> f64 {
-    let Some(k) = (0..p.len()).min_by(|&a, &b| p.radius[a].total_cmp(&p.radius[b])) else {
+    let Some(k) = smallest_particle(p) else {
         return 0.0;
     };
     let modulus = contact.table.max_modulus();
@@ -783,12 +788,10 @@ fn stiffest_measure(p: &Particles, contact: &ContactModel) -> f64 {
 /// radius a, as the step control sees a JKR contact.
 fn adhesive_collision_time(p: &Particles, contact: &ContactModel, speed: f64) -> f64 {
     let work = contact.table.max_work();
-    let Some(k) = (0..p.len()).min_by(|&a, &b| p.radius[a].total_cmp(&p.radius[b])) else {
+    let adhesive = work > 0.0 && contact.laws.adhesion != AdhesionLaw::Off;
+    let Some(k) = smallest_particle(p).filter(|_| adhesive) else {
         return f64::INFINITY;
     };
-    if work <= 0.0 || contact.laws.adhesion == AdhesionLaw::Off {
-        return f64::INFINITY;
-    }
     let modulus = contact.table.max_modulus();
     // (R*, m*) of a smallest pair and of a smallest particle on a wall.
     let (r, m) = (p.radius[k], p.mass[k]);

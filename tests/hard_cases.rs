@@ -7,8 +7,8 @@ use sedem::diagnostics;
 use sedem::simulation::{RunOptions, Simulation};
 
 /// Runs `text` to its end time and returns the largest overlap over the
-/// smaller diameter seen at any output time.
-fn run_stably(text: &str) -> f64 {
+/// smaller diameter seen at any output time, and the simulation at its end.
+fn run_stably(text: &str) -> (f64, Simulation) {
     let case = Case::parse(text, "hard").expect("valid case");
     let mut sim = Simulation::new(&case, RunOptions::default()).expect("valid start");
     let n = sim.particles.len();
@@ -34,7 +34,7 @@ fn run_stably(text: &str) -> f64 {
     );
     assert_eq!(sim.particles.len(), n, "particles lost");
     assert!(sim.particles.position.iter().all(|x| x.iter().all(|c| c.is_finite())));
-    max_overlap
+    (max_overlap, sim)
 }
 
 /// The paper's modulus with particles ten times smaller (d = 10 um): the
@@ -63,7 +63,7 @@ seed = 11
 end_time = 2.0e-3
 output_interval = 1.0e-4
 "#;
-    assert!(run_stably(text) < 0.01);
+    assert!(run_stably(text).0 < 0.01);
 }
 
 /// Size ratio 10:1: 1 mm spheres resting on the floor and 0.1 mm spheres
@@ -99,7 +99,7 @@ seed = 5
 end_time = 0.05
 output_interval = 1.0e-3
 "#;
-    assert!(run_stably(text) < 0.01);
+    assert!(run_stably(text).0 < 0.01);
 }
 
 /// A particle dropped from 10 cm in air (mu = 1.8e-5 Pa s, terminal speed
@@ -133,7 +133,7 @@ positions = [[3.0e-4, 3.0e-4, 0.1]]
 end_time = 0.2
 output_interval = 5.0e-3
 "#;
-    assert!(run_stably(text) < 0.01);
+    assert!(run_stably(text).0 < 0.01);
 }
 
 /// A sphere striking an adhesive, frictional bed at 0.6 m/s, obliquely and
@@ -188,18 +188,10 @@ output_interval = 1.0e-3
     let case = Case::parse(text, "hard").expect("valid case");
     let bound = Simulation::new(&case, RunOptions::default()).expect("valid start").figures.stable_step;
     let at_bound = format!("{text}time_step = {:e}\n", 0.99 * bound);
-    assert!(run_stably(&at_bound) < 0.01);
-    let mut sim = Simulation::new(&Case::parse(&at_bound, "hard").expect("valid case"), RunOptions::default())
-        .expect("valid start");
-    sim.advance_to(0.03).unwrap_or_else(|e| panic!("{e}"));
-    let top =
-        (0..sim.particles.len()).max_by(|&a, &b| sim.particles.position[a].z.total_cmp(&sim.particles.position[b].z));
-    let top = top.expect("particles");
-    assert!(
-        sim.particles.position[top].z < 3.0e-4,
-        "the struck sphere left the bed: z = {:e} m",
-        sim.particles.position[top].z
-    );
+    let (max_overlap, sim) = run_stably(&at_bound);
+    assert!(max_overlap < 0.01);
+    let top = sim.particles.position.iter().map(|x| x.z).fold(f64::NEG_INFINITY, f64::max);
+    assert!(top < 3.0e-4, "the struck sphere left the bed: z = {top:e} m");
 }
 
 /// Runs a coupled case to its end, checking after every fluid step that
