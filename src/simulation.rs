@@ -555,7 +555,14 @@ impl Simulation {
     /// Rebuilds the neighbour list now: wraps the centres, drops particles
     /// that left, sorts the slots by cell and carries the contact history
     /// over (the step does this whenever a particle has moved half a skin).
+    ///
+    /// The carry reads the old list, whose slots name particles through the
+    /// ids they had when it was built: it runs before the particles that
+    /// left are removed (which shifts the later slots). Particles appended
+    /// since (the feed) sit beyond the old list's slots and have no contacts
+    /// in it.
     pub fn rebuild_neighbors(&mut self) {
+        let carried = self.contact.carry_history(&self.neighbors, &self.particles.id);
         for x in &mut self.particles.position {
             self.domain.wrap(x);
         }
@@ -567,7 +574,6 @@ impl Simulation {
                 self.lost += leaving;
             }
         }
-        let carried = self.contact.carry_history(&self.neighbors, &self.particles.id);
         self.neighbors.build(&mut self.particles, &self.domain, self.parallel);
         if let Some(carried) = carried {
             self.contact.restore_history(carried, &self.neighbors, &self.particles.id, self.next_id as usize);

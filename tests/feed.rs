@@ -116,3 +116,21 @@ fn a_full_slab_makes_the_feed_wait() {
     let max_overlap = diagnostics::measure(&sim).max_overlap;
     assert!(max_overlap < 0.01, "overlap {max_overlap:.3e} d");
 }
+
+/// The feed with friction: every insertion appends spheres and rebuilds
+/// the list while the initial load's contacts carry tangential springs;
+/// the run goes on across every insertion, and the contacts of the bed
+/// keep their springs through them.
+#[test]
+fn the_feed_carries_the_contact_history() {
+    let text = feed_case(false, 0.05, 0.15, 0.3).replace("restitution = 0.3", "restitution = 0.3\nfriction = 0.5")
+        + "[contact]\ntangential = \"mindlin\"\n";
+    let case = Case::parse(&text, "feed").expect("valid case");
+    let mut sim = Simulation::new(&case, RunOptions::default()).expect("valid start");
+    sim.advance_to(0.3).expect("stable");
+    let feed = sim.feed.as_ref().expect("the case feeds");
+    assert!(feed.fed > 10, "only {} fed", feed.fed);
+    let carried = sim.contact.carry_history(&sim.neighbors, &sim.particles.id).expect("history");
+    let wound = carried.contacts().filter(|c| c.2.spring.norm() > 0.0).count();
+    assert!(wound > 50, "{wound} contacts with a spring");
+}

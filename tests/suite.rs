@@ -10,5 +10,6 @@ mod feed;
 mod fields;
 mod friction;
 mod hard_cases;
+mod history;
 mod layer;
 mod physics;

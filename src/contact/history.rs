@@ -63,11 +63,13 @@ fn key(a: u32, b: u32) -> u64 {
 
 impl PairHistory {
     /// The contacts touching at evaluation `last` (the latest), keyed by the
-    /// ids `id` of the current slots.
+    /// ids `id` of the slots the list was built over (slots beyond the
+    /// list's, appended since, have no pairs in it).
     pub fn carry(&self, neighbors: &NeighborList, id: &[u32], last: u64) -> Carried {
         let mut contacts = Vec::new();
         if !self.states.is_empty() && self.states.len() == neighbors.pair_count() {
-            for i in 0..id.len() {
+            assert!(id.len() >= neighbors.slot_count(), "particles were removed before their contacts were carried");
+            for i in 0..neighbors.slot_count() {
                 let start = neighbors.pair_start(i);
                 for (k, &j) in neighbors.later_of(i).iter().enumerate() {
                     let state = self.states[start + k];
