@@ -40,7 +40,8 @@ impl std::error::Error for CaseError {}
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum Face {
-    /// A rigid plane: Hertz contact with R* = r and the particle's own modulus.
+    /// A fixed plane: Hertz contact with R* = r and the wall pair modulus of
+    /// `[wall]` (default: a half-space of the particle's own material).
     #[default]
     Wall,
     /// Particles that cross it leave the simulation (counted as lost).
@@ -345,6 +346,46 @@ pub struct PairSpec {
 /// The name by which `[[pair]]` refers to the walls.
 pub const WALL_MATERIAL: &str = "wall";
 
+/// The one named wall modulus: an undeformable wall.
+pub const RIGID_WALL: &str = "rigid";
+
+/// `[wall]`: the material of the domain's walls (faces marked `"wall"`).
+/// Absent: each particle meets a half-space of its own material.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WallSpec {
+    /// The walls' effective modulus E_w, Pa, in the convention of
+    /// `material.modulus` (the E a like pair of the wall material would
+    /// have), or `"rigid"`.
+    pub modulus: WallModulusSpec,
+}
+
+/// `[wall] modulus`: a number of Pa or a name (only `"rigid"` is valid,
+/// which validation checks).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(untagged)]
+pub enum WallModulusSpec {
+    /// The wall material's effective modulus E_w, Pa.
+    Modulus(f64),
+    /// A named wall: `"rigid"` (E_w -> infinity).
+    Named(String),
+}
+
+impl CaseFile {
+    /// The pair modulus, Pa, of a particle of effective modulus `particle`
+    /// (Pa) against the walls: `particle` itself without `[wall]` (a
+    /// half-space of the particle's own material), the harmonic mean
+    /// 2 E_p E_w / (E_p + E_w) for a wall of modulus E_w, and its
+    /// E_w -> infinity limit 2 E_p for a rigid wall.
+    pub fn wall_pair_modulus(&self, particle: f64) -> f64 {
+        match self.wall.as_ref().map(|w| &w.modulus) {
+            None => particle,
+            Some(WallModulusSpec::Modulus(wall)) => 2.0 * particle * wall / (particle + wall),
+            Some(WallModulusSpec::Named(_)) => 2.0 * particle,
+        }
+    }
+}
+
 /// A particle size distribution (diameters, m).
 #[derive(Debug, Clone, Deserialize)]
 #[serde(tag = "distribution", rename_all = "snake_case", deny_unknown_fields)]
@@ -609,6 +650,8 @@ pub struct CaseFile {
     /// Per-pair coefficients.
     #[serde(default)]
     pub pair: Vec<PairSpec>,
+    /// The walls' material (default: each particle's own).
+    pub wall: Option<WallSpec>,
     /// A continuous particle feed through the inflow face.
     pub feed: Option<FeedSpec>,
 }
@@ -677,13 +720,18 @@ fn syntax_error(text: &str, e: &toml::de::Error) -> CaseError {
         })
         .unwrap_or_else(|| "case file".into());
     // The full report quotes the offending line, so the key is always named.
-    let message = e.to_string().replace("untagged enum TimeStepSpec", "time_step (\"auto\" or seconds)");
+    let message = e
+        .to_string()
+        .replace("untagged enum TimeStepSpec", "time_step (\"auto\" or seconds)")
+        .replace("untagged enum WallModulusSpec", "wall.modulus (Pa or \"rigid\")");
     let fix = if message.contains("unknown field") {
         "remove or correct the key; the case-file reference in README.md lists every key"
     } else if message.contains("missing field") {
         "add the key; the case-file reference in README.md says what it means"
-    } else if message.contains("untagged enum TimeStepSpec") {
+    } else if message.contains("time_step (\"auto\" or seconds)") {
         "write time_step = \"auto\" or a step in seconds such as time_step = 1e-8"
+    } else if message.contains("wall.modulus (Pa or \"rigid\")") {
+        "write [wall] modulus = \"rigid\" or the wall's effective modulus in Pa, such as modulus = 1.5e11"
     } else {
         "correct the TOML at that line (see the case-file reference in README.md)"
     };
@@ -944,6 +992,23 @@ struct Coefficient {
     pair: fn(&PairSpec) -> Option<f64>,
 }
 
+fn validate_wall(wall: &WallSpec) -> Result<(), CaseError> {
+    let fix = "give the effective modulus a like pair of the wall material would have, in Pa as material.modulus \
+               (steel: 2Y/(3(1 - nu^2)) ~ 1.5e11), write modulus = \"rigid\" for an undeformable wall, or remove \
+               [wall] for walls of each particle's own material";
+    match &wall.modulus {
+        WallModulusSpec::Modulus(e) if !(e.is_finite() && *e > 0.0) => Err(CaseError::new(
+            "wall.modulus",
+            format!("the wall modulus must be a positive finite number of Pa, got {e}"),
+            fix,
+        )),
+        WallModulusSpec::Named(name) if name != RIGID_WALL => {
+            Err(CaseError::new("wall.modulus", format!("unknown wall modulus `{name}`"), fix))
+        }
+        _ => Ok(()),
+    }
+}
+
 fn validate_contact(c: &CaseFile) -> Result<(), CaseError> {
     let contact = &c.contact;
     let coefficients = [
@@ -1152,6 +1217,9 @@ fn validate(c: &CaseFile) -> Result<(), CaseError> {
             ));
         }
     }
+    if let Some(wall) = &c.wall {
+        validate_wall(wall)?;
+    }
     validate_contact(c)?;
     if c.particles.is_empty() {
         return Err(CaseError::new("particles", "no particle block is defined", "add a [[particles]] table"));
@@ -1220,6 +1288,18 @@ output_interval = 0.001
         assert_eq!(case.name, "minimal");
         assert_eq!(case.file.run.time_step, TimeStepSpec::Named(AutoStep::Auto));
         assert_eq!(case.file.gravity, [0.0, 0.0, -9.81]);
+    }
+
+    #[test]
+    fn wall_pair_modulus_follows_the_wall_material() {
+        let pair =
+            |wall: &str| Case::parse(&format!("{MINIMAL}{wall}"), "x").expect("valid").file.wall_pair_modulus(1e11);
+        assert_eq!(pair(""), 1e11);
+        assert_eq!(pair("[wall]\nmodulus = \"rigid\"\n"), 2e11);
+        assert_eq!(pair("[wall]\nmodulus = 3e11\n"), 1.5e11);
+        assert_eq!(pair("[wall]\nmodulus = 300000000000\n"), 1.5e11);
+        let err = Case::parse(&format!("{MINIMAL}[wall]\nmodulus = \"steel\"\n"), "x").unwrap_err();
+        assert_eq!(err.key, "wall.modulus");
     }
 
     #[test]

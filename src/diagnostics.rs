@@ -2,7 +2,7 @@
 //! wall reactions. They re-evaluate the contacts from the neighbour list, so
 //! the time loop carries none of this cost.
 
-use crate::contact::{normal, overlap};
+use crate::contact::overlap;
 use crate::simulation::Simulation;
 
 /// One contact as reported in outputs.
@@ -18,7 +18,7 @@ pub struct ContactRecord {
     pub overlap: f64,
     /// Overlap over the smaller diameter (a wall counts as larger).
     pub relative_overlap: f64,
-    /// Elastic normal force, N.
+    /// Normal force with the adhesive pull, N (positive: repulsive).
     pub force: f64,
 }
 
@@ -31,10 +31,14 @@ pub struct Snapshot {
     pub kinetic: f64,
     /// Potential energy in effective gravity, -sum m g_eff . x, J.
     pub potential: f64,
-    /// Elastic energy stored in contacts, J.
+    /// Energy stored in the contacts by every law in use, J (see
+    /// [`crate::contact::Stored`]).
     pub elastic: f64,
     /// Energy dissipated by drag since the start, J.
     pub dissipated: f64,
+    /// Energy dissipated by the contact laws since the start, J (see
+    /// [`crate::contact::ContactStats::dissipated`]).
+    pub contact_dissipated: f64,
     /// Contacts (pairs counted once, walls included).
     pub contacts: Vec<ContactRecord>,
     /// Elastic force of each wall on the particles, N, by wall (outward normal sign: along the wall's inward normal).
@@ -46,9 +50,14 @@ pub struct Snapshot {
 }
 
 impl Snapshot {
-    /// Kinetic + potential + elastic energy, J.
+    /// Kinetic + potential + stored contact energy, J.
     pub fn mechanical(&self) -> f64 {
         self.kinetic + self.potential + self.elastic
+    }
+
+    /// Energy dissipated since the start, by drag and by the contacts, J.
+    pub fn total_dissipated(&self) -> f64 {
+        self.dissipated + self.contact_dissipated
     }
 
     /// Normal force of the named wall, N.
@@ -77,28 +86,29 @@ pub fn measure(sim: &Simulation) -> Snapshot {
     let mut contacts = Vec::new();
     let mut elastic = 0.0;
     let mut wall_forces: Vec<(&'static str, f64)> = sim.domain.walls.iter().map(|w| (w.name, 0.0)).collect();
+    let contact = &sim.contact;
     for i in 0..p.len() {
-        for &j in sim.neighbors.of(i) {
+        for (k, &j) in sim.neighbors.later_of(i).iter().enumerate() {
             let j = j as usize;
-            if p.id[j] < p.id[i] {
-                continue;
-            }
             let high = sim.domain.separation(&p.position[i], &p.position[j], &lengths);
             let low = p.position_low[i] - p.position_low[j];
             let (overlap, _) = overlap::pair_overlap(&high, &low, p.radius[i] + p.radius[j]);
-            if overlap > 0.0 {
-                let r_star = p.radius[i] * p.radius[j] / (p.radius[i] + p.radius[j]);
-                let k = normal::stiffness(table.modulus(p.material[i], p.material[j]), r_star);
-                elastic += normal::energy(k, overlap);
-                contacts.push(ContactRecord {
-                    a: p.id[i],
-                    b: Some(p.id[j]),
-                    wall: "",
-                    overlap,
-                    relative_overlap: overlap / (2.0 * p.radius[i].min(p.radius[j])),
-                    force: normal::force(k, overlap, overlap.sqrt()),
-                });
-            }
+            let r_star = p.radius[i] * p.radius[j] / (p.radius[i] + p.radius[j]);
+            let (mi, mj) = (p.material[i], p.material[j]);
+            let state = contact.pair_state(&sim.neighbors, i, k);
+            let Some(held) = contact.stored(table.modulus(mi, mj), &table.surface(mi, mj), r_star, overlap, state)
+            else {
+                continue;
+            };
+            elastic += held.energy;
+            contacts.push(ContactRecord {
+                a: p.id[i].min(p.id[j]),
+                b: Some(p.id[i].max(p.id[j])),
+                wall: "",
+                overlap,
+                relative_overlap: overlap / (2.0 * p.radius[i].min(p.radius[j])),
+                force: held.normal_force,
+            });
         }
         for (w, wall) in sim.domain.walls.iter().enumerate() {
             let overlap = overlap::wall_overlap(
@@ -106,20 +116,22 @@ pub fn measure(sim: &Simulation) -> Snapshot {
                 p.position_low[i][wall.axis] * wall.inward,
                 p.radius[i],
             );
-            if overlap > 0.0 {
-                let k = normal::stiffness(table.wall_modulus(p.material[i]), p.radius[i]);
-                let force = normal::force(k, overlap, overlap.sqrt());
-                elastic += normal::energy(k, overlap);
-                wall_forces[w].1 += force;
-                contacts.push(ContactRecord {
-                    a: p.id[i],
-                    b: None,
-                    wall: wall.name,
-                    overlap,
-                    relative_overlap: overlap / (2.0 * p.radius[i]),
-                    force,
-                });
-            }
+            let state = p.wall_contacts.get(i * p.wall_count + w);
+            let m = p.material[i];
+            let surface = table.wall_surface(m);
+            let Some(held) = contact.stored(table.wall_modulus(m), &surface, p.radius[i], overlap, state) else {
+                continue;
+            };
+            elastic += held.energy;
+            wall_forces[w].1 += held.normal_force;
+            contacts.push(ContactRecord {
+                a: p.id[i],
+                b: None,
+                wall: wall.name,
+                overlap,
+                relative_overlap: overlap / (2.0 * p.radius[i]),
+                force: held.normal_force,
+            });
         }
     }
     contacts.sort_by_key(|c| (c.a, c.b.map_or(u32::MAX, |b| b)));
@@ -130,6 +142,7 @@ pub fn measure(sim: &Simulation) -> Snapshot {
         potential,
         elastic,
         dissipated: sim.dissipated,
+        contact_dissipated: sim.contact_dissipated,
         contacts,
         wall_forces,
         max_overlap,

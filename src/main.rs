@@ -216,14 +216,21 @@ fn check_command(path: PathBuf) -> ExitCode {
     println!("  mass                   {:.4e} .. {:.4e} kg", f.mass_range.0, f.mass_range.1);
     println!("  Stokes relaxation time {:.4e} .. {:.4e} s", f.relaxation_range.0, f.relaxation_range.1);
     println!("  expected impact speed  {:.4e} m/s ({})", f.impact_speed.0, f.impact_speed.1);
-    println!("  Hertz collision time   {:.4e} s at that speed, stiffest pair", f.collision_time);
+    println!(
+        "  Hertz collision time   {:.4e} s, stiffest contact (pairs closing at twice that speed)",
+        f.collision_time
+    );
     if f.adhesive_collision_time.is_finite() {
         println!(
             "  adhesive collision     {:.4e} s at that speed, drawn in by the adhesion",
             f.adhesive_collision_time
         );
     }
-    println!("  stable fixed step      < {:.4e} s (a quarter of the shorter collision time)", f.stable_step);
+    println!("  fastest contact mode   {:.4} x the normal one (tangential, rolling)", f.mode_factor);
+    println!(
+        "  stable fixed step      < {:.4e} s (a quarter of the shorter collision time over the mode factor)",
+        f.stable_step
+    );
     println!("  time step              {:.4e} s: {}", f.step, f.step_reason);
     println!("  contact model          {}", sim.contact.describe());
     println!(

@@ -3,7 +3,7 @@
 //! (none in the decoupled model: the fluid is at rest and its drag is part
 //! of the exact drift), integrate (second half), step control, checks.
 
-use crate::case::{AdhesionLaw, Case, CaseError, FluidFaceSpec, TimeStepSpec};
+use crate::case::{AdhesionLaw, Case, CaseError, FluidFaceSpec, RollingLaw, TangentialLaw, TimeStepSpec};
 use crate::contact::{ContactModel, ContactStats, Horizon, adhesion, closing_time, normal};
 use crate::feed::Feed;
 use crate::fluid::grid::{FluidFace, Grid};
@@ -83,15 +83,25 @@ pub struct Figures {
     pub mass_range: (f64, f64),
     /// Smallest and largest Stokes relaxation time, s (infinite without drag).
     pub relaxation_range: (f64, f64),
-    /// Largest expected closing speed at impact, m/s, and how it was found.
+    /// Largest expected particle speed at impact, m/s, and how it was
+    /// found: a sphere meets a wall at this speed, two spheres close at up
+    /// to twice it.
     pub impact_speed: (f64, &'static str),
-    /// Hertz collision time of the stiffest pair at that speed, s.
+    /// Hertz collision time of the stiffest contact at its closing speed
+    /// (a smallest pair at twice the impact speed, or a smallest sphere on
+    /// a wall at it), s.
     pub collision_time: f64,
-    /// With adhesion, the collision time of the stiffest pair at that speed
-    /// drawn in by the adhesive pull, shorter than Hertz's (s; infinite
-    /// without adhesion).
+    /// With adhesion, the collision time of the stiffest contact at that
+    /// speed drawn in by the adhesive pull, shorter than Hertz's (s;
+    /// infinite without adhesion).
     pub adhesive_collision_time: f64,
-    /// Largest stable fixed step (the shorter collision time / 4), s.
+    /// How much faster than the normal mode a contact's fastest mode
+    /// oscillates (at least 1): the tangential spring acting through the
+    /// spins, sqrt(3.5 k_t / k_n), and the EPSD rolling spring, sqrt(k_r /
+    /// I_r) over sqrt(k_n / m*).
+    pub mode_factor: f64,
+    /// Largest stable fixed step: a quarter of the shorter collision time
+    /// over the mode factor, s.
     pub stable_step: f64,
     /// The step the run starts with (auto) or keeps (fixed), s.
     pub step: f64,
@@ -126,6 +136,8 @@ pub struct Simulation {
     pub steps: u64,
     /// Energy dissipated by drag so far, J.
     pub dissipated: f64,
+    /// Energy dissipated by the contact laws so far, J.
+    pub contact_dissipated: f64,
     /// Particles that left through open faces.
     pub lost: usize,
     /// Number of particles at the start (ids run 0..initial_count).
@@ -272,8 +284,9 @@ impl Simulation {
                             "run.time_step",
                             format!(
                                 "the fixed step {dt:.3e} s exceeds the stability bound {:.3e} s (a quarter of the \
-                             {time:.3e} s {kind} collision time at the expected impact speed {:.3e} m/s)",
-                                figures_base.stable_step, figures_base.impact_speed.0
+                             {time:.3e} s {kind} collision time at the expected impact speed {:.3e} m/s, over \
+                             {:.3} for the contacts' tangential and rolling modes)",
+                                figures_base.stable_step, figures_base.impact_speed.0, figures_base.mode_factor
                             ),
                             format!("use time_step = \"auto\" or a step below {:.3e} s", figures_base.stable_step),
                         ));
@@ -343,6 +356,7 @@ impl Simulation {
             time: 0.0,
             steps: 0,
             dissipated: 0.0,
+            contact_dissipated: 0.0,
             lost: 0,
             initial_count,
             next_id: initial_count as u32,
@@ -404,6 +418,7 @@ impl Simulation {
         self.steps += 1;
         self.counters.contact_entries += stats.touching as u64;
         self.dissipated += drift.dissipated;
+        self.contact_dissipated += stats.dissipated;
         self.smallest_step = self.smallest_step.min(dt);
         if timed {
             self.counters.integration += t_integrate;
@@ -776,13 +791,44 @@ fn smallest_particle(p: &Particles) -> Option<usize> {
 /// (K/m*)^2 of the stiffest pair the particles can form (a smallest
 /// particle against a smallest particle or against a wall).
 fn stiffest_measure(p: &Particles, contact: &ContactModel) -> f64 {
+    let (pair, wall) = stiffest_measures(p, contact);
+    pair.max(wall)
+}
+
+/// (K/m*)^2 of a smallest particle against a smallest particle, and
+/// against a wall, at the largest modulus (zeros without particles).
+fn stiffest_measures(p: &Particles, contact: &ContactModel) -> (f64, f64) {
     let Some(k) = smallest_particle(p) else {
-        return 0.0;
+        return (0.0, 0.0);
     };
     let modulus = contact.table.max_modulus();
     let pair = normal::stiffness(modulus, 0.5 * p.radius[k]) * 2.0 * p.inv_mass[k];
     let wall = normal::stiffness(modulus, p.radius[k]) * p.inv_mass[k];
-    pair.max(wall).powi(2)
+    (pair.powi(2), wall.powi(2))
+}
+
+/// How much faster than a contact's normal mode its tangential and
+/// rolling modes oscillate, at least 1 (see [`Figures::mode_factor`]).
+/// Tangential: the contact point of two spheres moves against the spring
+/// with the inverse mass 1/m_i + 1/m_j + r_i^2/I_i + r_j^2/I_j = 3.5 / m*
+/// (I = 2/5 m r^2, as against a wall), so omega_t^2 / omega_n^2 =
+/// 3.5 k_t / k_n: 1.73 at nu = 0.25, 2.14 at nu = -0.9. EPSD rolling: the
+/// spring 2.25 k_n mu_r^2 R*^2 on the rolling inertia 1 / I_r =
+/// 2/7 (1/I_i + 1/I_j) gives omega_r^2 / omega_n^2 = 2.25 (2/7) 2.5 mu_r^2
+/// for a sphere on a wall, the largest over sphere pairs.
+fn mode_factor(contact: &ContactModel) -> f64 {
+    let laws = &contact.laws;
+    let tangential = if laws.tangential == TangentialLaw::Mindlin {
+        (3.5 * contact.table.max_tangential_ratio()).sqrt()
+    } else {
+        0.0
+    };
+    let rolling = if laws.rolling == RollingLaw::Epsd {
+        (2.25 * (2.0 / 7.0) * 2.5f64).sqrt() * contact.table.max_rolling_friction()
+    } else {
+        0.0
+    };
+    tangential.max(rolling).max(1.0)
 }
 
 /// Collision time (s) of the stiffest adhesive impact at closing speed
@@ -792,7 +838,7 @@ fn stiffest_measure(p: &Particles, contact: &ContactModel) -> f64 {
 /// without adhesion). DMT: the Hertz impact with the same peak overlap;
 /// JKR: the half period of the linear spring 1.5 E a at the peak contact
 /// radius a, as the step control sees a JKR contact.
-fn adhesive_collision_time(p: &Particles, contact: &ContactModel, speed: f64) -> f64 {
+fn adhesive_collision_time(p: &Particles, contact: &ContactModel, pair_speed: f64, wall_speed: f64) -> f64 {
     let work = contact.table.max_work();
     let adhesive = work > 0.0 && contact.laws.adhesion != AdhesionLaw::Off;
     let Some(k) = smallest_particle(p).filter(|_| adhesive) else {
@@ -801,7 +847,7 @@ fn adhesive_collision_time(p: &Particles, contact: &ContactModel, speed: f64) ->
     let modulus = contact.table.max_modulus();
     // (R*, m*) of a smallest pair and of a smallest particle on a wall.
     let (r, m) = (p.radius[k], p.mass[k]);
-    let collision = |reduced_radius: f64, reduced_mass: f64| match contact.laws.adhesion {
+    let collision = |reduced_radius: f64, reduced_mass: f64, speed: f64| match contact.laws.adhesion {
         AdhesionLaw::Dmt => {
             let stiffness = normal::stiffness(modulus, reduced_radius);
             let pull = adhesion::dmt_pull_off(work, reduced_radius);
@@ -815,7 +861,7 @@ fn adhesive_collision_time(p: &Particles, contact: &ContactModel, speed: f64) ->
             std::f64::consts::PI * (reduced_mass / spring).sqrt()
         }
     };
-    collision(0.5 * r, 0.5 * m).min(collision(r, m))
+    collision(0.5 * r, 0.5 * m, pair_speed).min(collision(r, m, wall_speed))
 }
 
 fn derive_figures(case: &Case, p: &Particles, body: &BodyForces, contact: &ContactModel, domain: &Domain) -> Figures {
@@ -837,14 +883,16 @@ fn derive_figures(case: &Case, p: &Particles, body: &BodyForces, contact: &Conta
         let height = domain.lengths().z;
         ((2.0 * g * height).sqrt() + v_initial, "free fall over the box height (no drag)")
     };
-    let measure = stiffest_measure(p, contact);
-    let collision_time = if impact_speed.0 > 0.0 && measure > 0.0 {
-        normal::collision_time_from_measure(measure * impact_speed.0)
-    } else {
-        f64::INFINITY
+    // Two spheres close at up to twice the speed of either.
+    let (pair_speed, wall_speed) = (2.0 * impact_speed.0, impact_speed.0);
+    let (pair, wall) = stiffest_measures(p, contact);
+    let hertz = |measure: f64, speed: f64| {
+        if speed > 0.0 && measure > 0.0 { normal::collision_time_from_measure(measure * speed) } else { f64::INFINITY }
     };
-    let adhesive_collision_time = adhesive_collision_time(p, contact, impact_speed.0);
-    let stable_step = (collision_time.min(adhesive_collision_time) / 4.0).min(case.file.run.end_time);
+    let collision_time = hertz(pair, pair_speed).min(hertz(wall, wall_speed));
+    let adhesive_collision_time = adhesive_collision_time(p, contact, pair_speed, wall_speed);
+    let mode_factor = mode_factor(contact);
+    let stable_step = (collision_time.min(adhesive_collision_time) / (4.0 * mode_factor)).min(case.file.run.end_time);
     Figures {
         particles: p.len(),
         mass_range,
@@ -852,6 +900,7 @@ fn derive_figures(case: &Case, p: &Particles, body: &BodyForces, contact: &Conta
         impact_speed,
         collision_time,
         adhesive_collision_time,
+        mode_factor,
         stable_step,
         step: 0.0,
         step_reason: String::new(),

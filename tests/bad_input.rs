@@ -412,3 +412,28 @@ fn skin_shorter_than_the_jkr_reach_is_refused_with_key_and_fix() {
     );
     assert_run_refused("skin_shorter_than_the_jkr_reach", &text, &["run.neighbor_skin", "JKR separation distance"]);
 }
+
+/// `[wall] modulus` is a positive finite number of Pa or `"rigid"`: zero, a
+/// negative number, NaN, an unknown name and a wrong type are refused naming
+/// the key; `"rigid"` and a modulus pass `sedem check`.
+#[test]
+fn bad_wall_modulus_is_refused_with_key_and_fix() {
+    let wall = |value: &str| format!("{BASE}\n[wall]\nmodulus = {value}\n");
+    for (test, value, names) in [
+        ("wall_modulus_zero", "0.0", &["wall.modulus", "positive", "rigid"][..]),
+        ("wall_modulus_negative", "-2.0e11", &["wall.modulus", "positive"]),
+        ("wall_modulus_nan", "nan", &["wall.modulus", "positive"]),
+        ("wall_modulus_unknown", "\"steel\"", &["wall.modulus", "unknown wall modulus `steel`", "rigid"]),
+        ("wall_modulus_type", "true", &["wall.modulus", "write [wall] modulus = \"rigid\""]),
+    ] {
+        assert_run_refused(test, &wall(value), names);
+    }
+    for value in ["\"rigid\"", "1.5e11"] {
+        let dir = scratch("wall_modulus_valid");
+        let case = write_case(&dir, &wall(value));
+        let out = sedem(&dir, &["check", case.to_str().unwrap()]);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(0), "[wall] modulus = {value} must pass `sedem check`:\n{stderr}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}

@@ -22,7 +22,7 @@ fn run_stably(text: &str) -> (f64, Simulation) {
         k += 1;
     }
     let last = diagnostics::measure(&sim);
-    let balance = last.mechanical() + last.dissipated - e0;
+    let balance = last.mechanical() + last.total_dissipated() - e0;
     println!(
         "{} particles, {} steps (smallest {:.3e} s): max overlap {:.3e} d, energy balance {:.3e} J of {:.3e} J",
         n,

@@ -5,6 +5,7 @@
 //!     cargo test --release --test suite [module::test name filter]
 
 mod bad_input;
+mod contact_energy;
 mod coupling;
 mod feed;
 mod fields;
@@ -13,3 +14,4 @@ mod hard_cases;
 mod history;
 mod layer;
 mod physics;
+mod wall_material;

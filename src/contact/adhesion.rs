@@ -210,6 +210,26 @@ impl Jkr {
         (self.reduced_radius * self.c()).powf(2.0 / 3.0)
     }
 
+    /// Energy stored in a contact of radius `a` (m) on the JKR branch, J:
+    /// elastic less surface energy, zero when apart (the branch meets the
+    /// apart state at a = 0), so that F = dU/dh along the branch.
+    pub fn potential(&self, a: f64) -> f64 {
+        self.work_integral(a)
+    }
+
+    /// Energy lost (J, negative: stored) when a contact is made at zero
+    /// overlap: the jump from apart onto the branch, `potential` at the
+    /// touching radius.
+    pub fn making_energy(&self) -> f64 {
+        self.work_integral(self.touching_radius())
+    }
+
+    /// Energy lost (J) when a made contact breaks at its separation
+    /// overlap: `potential` at the breaking radius a0 / 36^(1/3).
+    pub fn breaking_energy(&self) -> f64 {
+        self.work_integral(self.zero_load_radius() / 36f64.cbrt())
+    }
+
     /// Work (J) needed to pull a made contact apart from zero overlap to
     /// its separation: the energy an impact loses to the JKR loop.
     pub fn separation_work(&self) -> f64 {

@@ -71,11 +71,13 @@ pub struct PairTable {
     materials: usize,
     /// Effective modulus of each material pair, Pa (harmonic mean of the two
     /// materials' moduli, which is exact for the paper's E between like
-    /// materials); a wall takes the particle's own modulus.
+    /// materials).
     modulus: Vec<f64>,
     /// Damping coefficient alpha of each pair (restitution sqrt(e_i e_j)).
     alpha: Vec<f64>,
-    /// Modulus against a wall, per material, Pa.
+    /// Modulus against a wall, per material, Pa: the harmonic mean with the
+    /// case's wall modulus (the material's own by default, twice it for a
+    /// rigid wall).
     wall_modulus: Vec<f64>,
     /// Damping coefficient against a wall, per material.
     wall_alpha: Vec<f64>,
@@ -157,18 +159,12 @@ impl PairTable {
         for (s, &e) in surface.iter_mut().zip(&modulus) {
             constants(s, e);
         }
-        for (s, m) in wall_surface.iter_mut().zip(mats) {
-            constants(s, m.modulus);
+        // `[wall]`: the wall pair's modulus (default the material's own).
+        let wall_modulus: Vec<f64> = mats.iter().map(|m| case.file.wall_pair_modulus(m.modulus)).collect();
+        for (s, &e) in wall_surface.iter_mut().zip(&wall_modulus) {
+            constants(s, e);
         }
-        PairTable {
-            materials: n,
-            modulus,
-            alpha,
-            wall_modulus: mats.iter().map(|m| m.modulus).collect(),
-            wall_alpha,
-            surface,
-            wall_surface,
-        }
+        PairTable { materials: n, modulus, alpha, wall_modulus, wall_alpha, surface, wall_surface }
     }
 
     /// Surface coefficients of materials `a`, `b`.
@@ -205,6 +201,16 @@ impl PairTable {
         self.modulus.iter().chain(&self.wall_modulus).fold(0.0, |m, &e| m.max(e))
     }
 
+    /// Largest pair or wall Mindlin ratio k_t / k_n.
+    pub fn max_tangential_ratio(&self) -> f64 {
+        self.surface.iter().chain(&self.wall_surface).fold(0.0, |m, s| m.max(s.tangential_ratio))
+    }
+
+    /// Largest pair or wall rolling friction coefficient mu_r.
+    pub fn max_rolling_friction(&self) -> f64 {
+        self.surface.iter().chain(&self.wall_surface).fold(0.0, |m, s| m.max(s.rolling_friction))
+    }
+
     /// Largest pair or wall work of adhesion, J/m^2.
     pub fn max_work(&self) -> f64 {
         self.surface.iter().chain(&self.wall_surface).fold(0.0, |m, s| m.max(s.work))
@@ -233,6 +239,11 @@ pub struct ContactStats {
     pub min_closing_time: f64,
     /// Largest overlap relative to the smaller diameter, and its slot.
     pub max_overlap: (f64, usize),
+    /// Work the contact laws dissipated over the step, J: the dashpots,
+    /// sliding and the rolling cap, the springs' losses as the contacts
+    /// change size, and the JKR loop (made at zero overlap, broken at the
+    /// separation overlap).
+    pub dissipated: f64,
 }
 
 impl ContactStats {
@@ -244,6 +255,7 @@ impl ContactStats {
             overlap_sum: 0.0,
             min_closing_time: f64::INFINITY,
             max_overlap: (0.0, usize::MAX),
+            dissipated: 0.0,
         }
     }
     fn merge(self, o: Self) -> Self {
@@ -253,8 +265,20 @@ impl ContactStats {
             overlap_sum: self.overlap_sum + o.overlap_sum,
             min_closing_time: self.min_closing_time.min(o.min_closing_time),
             max_overlap: if o.max_overlap.0 > self.max_overlap.0 { o.max_overlap } else { self.max_overlap },
+            dissipated: self.dissipated + o.dissipated,
         }
     }
+}
+
+/// What one contact holds, as the outputs report it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Stored {
+    /// Energy stored by its laws, J: the normal law's potential (Hertz,
+    /// less the DMT pull's work, or JKR's elastic less surface energy) and
+    /// the tangential and rolling springs'.
+    pub energy: f64,
+    /// Normal force with the adhesive pull, N (positive: repulsive).
+    pub normal_force: f64,
 }
 
 /// The laws beyond Hertz and damping, as the case chose them.
@@ -393,6 +417,65 @@ impl ContactModel {
         self.laws.any().then(|| self.history.carry(neighbors, id, self.evaluation))
     }
 
+    /// The state of the pair of slot `i` and its `k`-th later neighbour
+    /// ([`NeighborList::later_of`]), if the laws keep history.
+    pub fn pair_state(&self, neighbors: &NeighborList, i: usize, k: usize) -> Option<&ContactState> {
+        self.history.states.get(neighbors.pair_start(i) + k)
+    }
+
+    /// The energy stored in one contact and its normal force, or None when
+    /// it does not hold: a pair or wall contact of `modulus` (Pa), surface
+    /// coefficients `surface`, R* (m) and overlap `h` (m), with its `state`
+    /// where the laws keep history (a contact holds when it held at the
+    /// latest force evaluation, so a JKR contact also at a negative
+    /// overlap).
+    pub fn stored(
+        &self,
+        modulus: f64,
+        surface: &Surface,
+        reduced_radius: f64,
+        h: f64,
+        state: Option<&ContactState>,
+    ) -> Option<Stored> {
+        let state = state.filter(|_| self.laws.any());
+        let holds = match state {
+            Some(s) => s.seen == self.evaluation && self.evaluation > 0,
+            None => h > 0.0,
+        };
+        if !holds {
+            return None;
+        }
+        let stiffness = normal::stiffness(modulus, reduced_radius);
+        let h_plus = h.max(0.0);
+        let (mut energy, normal_force, contact_radius) = match self.laws.adhesion {
+            AdhesionLaw::Off => {
+                (normal::energy(stiffness, h_plus), normal::force(stiffness, h_plus, h_plus.sqrt()), None)
+            }
+            AdhesionLaw::Dmt => {
+                let pull = adhesion::dmt_pull_off(surface.work, reduced_radius);
+                let hertz = normal::force(stiffness, h_plus, h_plus.sqrt());
+                (normal::energy(stiffness, h_plus) - pull * h_plus, hertz - pull, None)
+            }
+            AdhesionLaw::Jkr => {
+                let jkr = adhesion::Jkr { modulus, reduced_radius, work: surface.work };
+                let a = state.map_or_else(|| jkr.contact_radius(h), |s| s.contact_root * s.contact_root);
+                (jkr.potential(a), jkr.force(a), Some(a))
+            }
+        };
+        if let Some(s) = state {
+            let a = contact_radius.unwrap_or_else(|| (reduced_radius * h_plus).sqrt());
+            let normal_stiffness = 1.5 * modulus * a;
+            if self.laws.tangential == TangentialLaw::Mindlin {
+                energy += tangential::stored(&s.spring, surface.tangential_ratio * normal_stiffness);
+            }
+            if self.laws.rolling == RollingLaw::Epsd {
+                let k_r = rolling::epsd_stiffness(normal_stiffness, surface.rolling_friction, reduced_radius);
+                energy += rolling::stored(&s.rolling, k_r);
+            }
+        }
+        Some(Stored { energy, normal_force })
+    }
+
     /// Lays carried contacts onto a rebuilt list whose slots hold `id`.
     pub fn restore_history(&mut self, carried: Carried, neighbors: &NeighborList, id: &[u32], id_count: usize) {
         self.history.restore(carried, neighbors, id, id_count);
@@ -518,13 +601,15 @@ struct Touch {
 
 /// Force on `i` from one contact, which counts as `sides` touching entries
 /// (2 for a pair, seen from both particles; 1 for a wall); records the
-/// contact in `stats` (the impact measure only for the adaptive step).
+/// contact in `stats` (the impact measure only for the adaptive step), and
+/// the dashpot's work over the step `dt` (s).
 /// Returns the force and the approach speed (m/s, positive when closing).
 #[inline(always)]
 fn contact_force<D: NormalDamping, const ADAPTIVE: bool>(
     c: &Touch,
     sides: usize,
     i: usize,
+    dt: f64,
     stats: &mut ContactStats,
 ) -> (Vec3, f64) {
     let k = normal::stiffness(c.modulus, c.reduced_radius);
@@ -532,7 +617,9 @@ fn contact_force<D: NormalDamping, const ADAPTIVE: bool>(
     let approach = -c.relative_velocity.dot(&c.unit);
     let mut magnitude = normal::force(k, c.overlap, sqrt_h);
     if D::ACTIVE {
+        let elastic = magnitude;
         magnitude = (magnitude + D::force(c.alpha, k, 1.0 / c.inv_reduced_mass, sqrt_h, approach)).max(0.0);
+        stats.dissipated += (magnitude - elastic) * approach * dt;
     }
     let seen = Measured {
         overlap: c.overlap,
@@ -880,7 +967,7 @@ impl Loop<'_> {
             return Vec3::zeros();
         }
         let touch = self.pair_touch(i, j, n, h, dist, rsum, self.predicted::<D>(i) - self.predicted::<D>(j));
-        let (fij, approach) = contact_force::<D, TRACK_GAPS>(&touch, 2, i, stats);
+        let (fij, approach) = contact_force::<D, TRACK_GAPS>(&touch, 2, i, 2.0 * self.step.half_step, stats);
         stamp_first_contact(&mut span.first_contact[i - span.start], self.step.time, h, approach);
         self.react(span, j, fij, Vec3::zeros(), h, approach);
         fij
@@ -908,10 +995,25 @@ impl Loop<'_> {
     /// contact made before (`continuing`) that has not yet reached its
     /// separation overlap, for the pair `modulus` (Pa), R* (m) and work of
     /// adhesion (J/m^2) that `coefficients` gives (only asked for then).
+    /// A JKR contact that is made or broken books the energy of the jump
+    /// between the apart state and the branch in `stats`.
     #[inline(always)]
-    fn holds(&self, h: f64, continuing: bool, coefficients: impl FnOnce() -> adhesion::Jkr) -> bool {
-        h > 0.0
-            || (self.step.laws.adhesion == AdhesionLaw::Jkr && continuing && h > coefficients().separation_overlap())
+    fn holds(
+        &self,
+        h: f64,
+        continuing: bool,
+        coefficients: impl Fn() -> adhesion::Jkr,
+        stats: &mut ContactStats,
+    ) -> bool {
+        if self.step.laws.adhesion != AdhesionLaw::Jkr {
+            return h > 0.0;
+        }
+        let holds = h > 0.0 || (continuing && h > coefficients().separation_overlap());
+        if holds != continuing {
+            let jkr = coefficients();
+            stats.dissipated += if holds { -jkr.making_energy() } else { jkr.breaking_energy() };
+        }
+        holds
     }
 
     /// The full loop's pair `i`, `j` (pair index `index`), near or in
@@ -934,11 +1036,12 @@ impl Loop<'_> {
         let (h, dist) = overlap::pair_overlap(n, &(self.position_low[i] - self.position_low[j]), rsum);
         let state = index - span.pair_start;
         let continuing = span.pairs[state].seen + 1 == self.step.evaluation;
-        let holds = self.holds(h, continuing, || {
+        let coefficients = || {
             let (mi, mj) = (self.material[i], self.material[j]);
             let reduced_radius = self.radius[i] * self.radius[j] / rsum;
             adhesion::Jkr { modulus: self.table.modulus(mi, mj), reduced_radius, work: self.table.surface(mi, mj).work }
-        });
+        };
+        let holds = self.holds(h, continuing, coefficients, stats);
         if !holds {
             // Apart, and not a made contact that holds beyond touching.
             if TRACK_GAPS && (h < 0.0 || !continuing) {
@@ -1019,7 +1122,8 @@ impl Loop<'_> {
                 stats.impact_measure = stats.impact_measure.max(linear);
             }
             let state = if WALL { &mut span.walls[c.state as usize] } else { &mut span.pairs[c.state as usize] };
-            batch.store_state(k, laws, state);
+            batch.store_state(k, state);
+            stats.dissipated += out.dissipated;
             state.seen = self.step.evaluation;
             let local = i - span.start;
             stamp_first_contact(&mut span.first_contact[local], self.step.time, h, out.approach);
@@ -1108,7 +1212,8 @@ impl Loop<'_> {
         let k = i - span.start;
         let mut f = Vec3::zeros();
         self.each_wall::<TRACK_GAPS>(i, 0.0, stats, |w, gap, stats| {
-            let (fw, approach) = contact_force::<D, TRACK_GAPS>(&self.wall_touch::<D>(i, w, gap), 1, i, stats);
+            let touch = self.wall_touch::<D>(i, w, gap);
+            let (fw, approach) = contact_force::<D, TRACK_GAPS>(&touch, 1, i, 2.0 * self.step.half_step, stats);
             f += fw;
             stamp_first_contact(&mut span.first_contact[k], self.step.time, -gap, approach);
         });
@@ -1130,11 +1235,12 @@ impl Loop<'_> {
         self.each_wall::<TRACK_GAPS>(i, self.step.reach, stats, |w, gap, stats| {
             let state = k * self.walls.len() + w;
             let continuing = span.walls[state].seen + 1 == self.step.evaluation;
-            let holds = self.holds(-gap, continuing, || {
+            let coefficients = || {
                 let (modulus, work) =
                     (self.table.wall_modulus(self.material[i]), self.table.wall_surface(self.material[i]).work);
                 adhesion::Jkr { modulus, reduced_radius: self.radius[i], work }
-            });
+            };
+            let holds = self.holds(-gap, continuing, coefficients, stats);
             if !holds {
                 if TRACK_GAPS && gap > 0.0 {
                     let t = closing_time(gap, self.speed[i], 0.5 * self.step.horizon.gravity);

@@ -79,6 +79,27 @@ pub fn epsd_cap(m: &Vec3, law: &SpringSlider) -> (Vec3, Vec3) {
     (capped, capped)
 }
 
+/// The EPSD spring torque `spring` (N m) of a contact whose rolling
+/// stiffness went from `previous_stiffness` to `stiffness` (N m/rad) as its
+/// contact radius changed, and the energy that the change took from it (J,
+/// never negative): growing, the torque is kept; shrinking, the rolling
+/// angle, so the torque falls with the stiffness (the tangential spring's
+/// rule, [`super::tangential::rescale`]).
+#[inline(always)]
+pub fn rescale(spring: &Vec3, previous_stiffness: f64, stiffness: f64) -> (Vec3, f64) {
+    let scale = if stiffness < previous_stiffness { stiffness / previous_stiffness } else { 1.0 };
+    let scaled = spring * scale;
+    (scaled, stored(spring, previous_stiffness) - stored(&scaled, stiffness))
+}
+
+/// Energy stored in an EPSD spring of torque `spring` (N m) and stiffness
+/// `stiffness` (N m/rad), J (zero without stiffness).
+#[inline(always)]
+pub fn stored(spring: &Vec3, stiffness: f64) -> f64 {
+    let energy = 0.5 * spring.norm_squared() / stiffness;
+    if stiffness > 0.0 { energy } else { 0.0 }
+}
+
 /// The EPSD rolling stiffness 2.25 k_n mu_r^2 R*^2 (N m/rad) for normal
 /// stiffness `normal_stiffness` (N/m).
 #[inline(always)]

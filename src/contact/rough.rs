@@ -98,6 +98,8 @@ pub struct Outcome {
     pub sqrt_overlap: f64,
     /// Normal contact stiffness 1.5 E a, N/m.
     pub normal_stiffness: f64,
+    /// Work the contact's laws dissipated over the step, J.
+    pub dissipated: f64,
 }
 
 /// Up to [`BATCH`] contacts, one array per quantity. Lanes at and beyond
@@ -134,6 +136,15 @@ pub struct Batch {
     root: Lanes,
     /// JKR: 1 / R*, 1/m.
     inv_radius: Lanes,
+    /// Contact radius at the previous evaluation, m (zero for a new
+    /// contact), and now.
+    previous_radius: Lanes,
+    contact_radius: Lanes,
+    /// How long the contact lasted of the drift just taken, s: the whole
+    /// step, or for a new contact the part since it began.
+    duration: Lanes,
+    /// Work dissipated over the step, J.
+    dissipated: Lanes,
     /// The smaller diameter of the two bodies (a wall counts as larger), m.
     smaller_diameter: Lanes,
     // Results and the normal law's intermediates.
@@ -148,6 +159,10 @@ pub struct Batch {
     /// The tangential force, N, and the rolling torque, N m, of each lane.
     tangential: Lanes3,
     resisting: Lanes3,
+    /// The tangential (m/s) and rolling (rad/s) velocities the dashpots
+    /// see, for the dissipation of the slide's and the cap's fix-ups.
+    tangential_damped: Lanes3,
+    rolling_damped: Lanes3,
     /// With a one-material table, whether every lane's coefficients are
     /// those of wall contacts (true) or of pairs (false), or neither yet.
     uniform_coefficients: Option<bool>,
@@ -181,6 +196,10 @@ impl Default for Batch {
             rolling: zero3,
             root: zero,
             inv_radius: zero,
+            previous_radius: zero,
+            contact_radius: zero,
+            duration: zero,
+            dissipated: zero,
             smaller_diameter: zero,
             force: zero3,
             torque: [zero3; 2],
@@ -192,6 +211,8 @@ impl Default for Batch {
             load: zero,
             tangential: zero3,
             resisting: zero3,
+            tangential_damped: zero3,
+            rolling_damped: zero3,
             uniform_coefficients: None,
         }
     }
@@ -263,8 +284,8 @@ impl Batch {
             self.inv_moments[0][k] = unsafe { *inv_inertia.get_unchecked(i) } * ROLLING_MOMENT;
             let (lever, reduced_radius, smaller_radius);
             if WALL {
-                // The wall is still and unturned, and takes the sphere's
-                // own coefficients; the contact point lies on its plane.
+                // The wall is still and unturned, and takes the table's
+                // wall coefficients; the contact point lies on its plane.
                 self.spin[1].set(k, Vec3::zeros());
                 self.spin_predicted[1].set(k, Vec3::zeros());
                 self.inv_moments[1][k] = 0.0;
@@ -303,6 +324,7 @@ impl Batch {
             self.spring.set(k, state.spring);
             self.rolling.set(k, state.rolling);
             self.root[k] = state.contact_root;
+            self.previous_radius[k] = state.contact_root * state.contact_root;
             self.smaller_diameter[k] = 2.0 * smaller_radius;
         }
     }
@@ -339,17 +361,17 @@ impl Batch {
             stiffness: self.stiffness[k],
             sqrt_overlap: self.sqrt_overlap[k],
             normal_stiffness: self.normal_stiffness[k],
+            dissipated: self.dissipated[k],
         }
     }
 
-    /// Writes contact `k`'s springs (and JKR root) into its `state`.
+    /// Writes contact `k`'s springs and the root of its contact radius
+    /// into its `state`.
     #[inline(always)]
-    pub fn store_state(&self, k: usize, laws: &Laws, state: &mut ContactState) {
+    pub fn store_state(&self, k: usize, state: &mut ContactState) {
         state.spring = self.spring.get(k);
         state.rolling = self.rolling.get(k);
-        if laws.adhesion == AdhesionLaw::Jkr {
-            state.contact_root = self.root[k];
-        }
+        state.contact_root = self.root[k];
     }
 
     /// Runs the laws on every lane; `dt` (s) advances the springs; `wide`
@@ -421,9 +443,9 @@ impl Batch {
             self.jkr_roots();
         }
         match laws.adhesion {
-            AdhesionLaw::Off => self.normal::<D, 0>(),
-            AdhesionLaw::Dmt => self.normal::<D, 1>(),
-            AdhesionLaw::Jkr => self.normal::<D, 2>(),
+            AdhesionLaw::Off => self.normal::<D, 0>(dt),
+            AdhesionLaw::Dmt => self.normal::<D, 1>(dt),
+            AdhesionLaw::Jkr => self.normal::<D, 2>(dt),
         }
         if laws.tangential == TangentialLaw::Mindlin {
             self.tangential::<D>(dt);
@@ -436,9 +458,11 @@ impl Batch {
     }
 
     /// The normal force with adhesion (`ADHESION` 0: none, 1: DMT, 2: JKR)
-    /// and damping, and the adhesion-corrected load of the friction limits.
+    /// and damping, the adhesion-corrected load of the friction limits, the
+    /// contact radius and how long the contact lasted of the drift of `dt`
+    /// (s), and the dashpot's work over it.
     #[inline(always)]
-    fn normal<D: NormalDamping, const ADHESION: u8>(&mut self) {
+    fn normal<D: NormalDamping, const ADHESION: u8>(&mut self, dt: f64) {
         for k in 0..BATCH {
             let (h, radius, modulus) = (self.overlap[k], self.reduced_radius[k], self.modulus[k]);
             let sqrt_r = radius.sqrt();
@@ -458,10 +482,15 @@ impl Batch {
             };
             let unit = self.unit.get(k);
             let approach = -self.velocity.get(k).dot(&unit);
-            // The normal dashpot coefficient, N s/m (zero without damping).
+            // The normal dashpot coefficient, N s/m (zero without damping),
+            // built on the contact radius: Tsuji's alpha sqrt(m* E a), which
+            // for Hertz is alpha sqrt(m* K sqrt(h)), and which keeps a JKR
+            // contact damped while it holds at a negative overlap.
             let dashpot = if D::ACTIVE {
-                let c = D::coefficient(self.alpha[k], stiffness, 1.0 / self.inv_reduced_mass[k], sqrt_h);
-                if h > 0.0 { c } else { 0.0 }
+                let (root_h, touching) =
+                    if ADHESION == 2 { (contact_radius / sqrt_r, contact_radius > 0.0) } else { (sqrt_h, h > 0.0) };
+                let c = D::coefficient(self.alpha[k], stiffness, 1.0 / self.inv_reduced_mass[k], root_h);
+                if touching { c } else { 0.0 }
             } else {
                 0.0
             };
@@ -472,6 +501,16 @@ impl Batch {
             } else {
                 (elastic + 2.0 * pull_off).abs()
             };
+            // A new contact began part-way through the drift, when its
+            // overlap was zero: h / v_n ago at the drift's closing speed.
+            let drift_approach = -self.drift.get(k).dot(&unit);
+            let onset = if drift_approach > 0.0 { (h.max(0.0) / drift_approach).min(dt) } else { dt };
+            self.duration[k] = if self.previous_radius[k] > 0.0 { dt } else { onset };
+            self.contact_radius[k] = contact_radius;
+            if ADHESION != 2 {
+                self.root[k] = contact_radius.sqrt();
+            }
+            self.dissipated[k] = (normal_force - elastic) * approach * dt;
             self.force.set(k, unit * normal_force);
             self.torque[0].set(k, Vec3::zeros());
             self.torque[1].set(k, Vec3::zeros());
@@ -484,7 +523,8 @@ impl Batch {
         }
     }
 
-    /// The tangential spring with Coulomb slip, and its torques.
+    /// The tangential spring with Coulomb slip, and its torques; `dt` (s)
+    /// is the step, over which the dashpot works.
     #[inline(always)]
     fn tangential<D: NormalDamping>(&mut self, dt: f64) {
         let mut slides = LaneSet::NONE;
@@ -492,6 +532,8 @@ impl Batch {
             let n = self.unit.get(k);
             let lever = [self.lever[0][k], self.lever[1][k]];
             let stiffness = self.tangential_ratio[k] * self.normal_stiffness[k];
+            let previous_stiffness = self.tangential_ratio[k] * 1.5 * self.modulus[k] * self.previous_radius[k];
+            let (spring, stored) = tangential::rescale(&self.spring.get(k), previous_stiffness, stiffness);
             // Tsuji's tangential dashpot alpha sqrt(m* k_t): the normal one
             // scaled by sqrt(k_t / (K sqrt(h))).
             let damping = self.dashpot[k] * self.tangential_damping[k];
@@ -506,18 +548,27 @@ impl Batch {
                 Vec3::zeros()
             };
             let law = SpringSlider { stiffness, damping, limit: self.friction[k] * self.load[k] };
-            let (spring, force) = tangential::stick(&self.spring.get(k), &n, &slip, &damped, dt, &law);
+            let (spring, force) = tangential::stick(&spring, &n, &slip, &damped, self.duration[k], &law);
             self.spring.set(k, spring);
             self.tangential.set(k, force);
+            // Lost to the stiffness change, and to the dashpot while it sticks.
+            self.dissipated[k] += stored + damping * damped.norm_squared() * dt;
+            self.tangential_damped.set(k, damped);
             slides.flag(k, tangential::slides(&force, &law));
         }
         // The limit's square root and divisions, for the contacts that slide.
         slides.fix_up(self.len, |k, take| {
             let stiffness = self.tangential_ratio[k] * self.normal_stiffness[k];
             let law = SpringSlider { stiffness, damping: 0.0, limit: self.friction[k] * self.load[k] };
+            let trial = self.spring.get(k);
             let (spring, force) = tangential::slide(&self.tangential.get(k), &law);
-            self.spring.set(k, if take { spring } else { self.spring.get(k) });
+            // The slider takes the spring energy beyond the limit; the dashpot idles.
+            let damping = self.dashpot[k] * self.tangential_damping[k];
+            let slid = 0.5 * stiffness * (trial.norm_squared() - spring.norm_squared())
+                - damping * self.tangential_damped.get(k).norm_squared() * dt;
+            self.spring.set(k, if take { spring } else { trial });
             self.tangential.set(k, if take { force } else { self.tangential.get(k) });
+            self.dissipated[k] += if take { slid } else { 0.0 };
         });
         for k in 0..BATCH {
             let (n, force) = (self.unit.get(k), self.tangential.get(k));
@@ -540,17 +591,24 @@ impl Batch {
             let limit = self.rolling_limit(k);
             let resisting = if EPSD {
                 let stiffness = rolling::epsd_stiffness(self.normal_stiffness[k], mu_r, radius);
+                let previous_stiffness =
+                    rolling::epsd_stiffness(1.5 * self.modulus[k] * self.previous_radius[k], mu_r, radius);
+                let (spring, stored) = rolling::rescale(&self.rolling.get(k), previous_stiffness, stiffness);
                 let inertia = 1.0 / (self.inv_moments[0][k] + self.inv_moments[1][k]);
                 let damping = 2.0 * eta * (inertia * stiffness).sqrt();
                 let relative = self.spin_predicted[0].get(k) - self.spin_predicted[1].get(k);
                 let damped = rolling::rolling_part(&relative, &n);
                 let law = SpringSlider { stiffness, damping, limit };
                 let (spring, torque) =
-                    rolling::epsd_elastic(&self.rolling.get(k), &n, &rolling_velocity, &damped, dt, &law);
+                    rolling::epsd_elastic(&spring, &n, &rolling_velocity, &damped, self.duration[k], &law);
                 self.rolling.set(k, spring);
+                self.dissipated[k] += stored + damping * damped.norm_squared() * dt;
+                self.rolling_damped.set(k, damped);
                 capped.flag(k, rolling::epsd_capped(&spring, &law));
                 torque
             } else {
+                // Against the rolling at the full torque.
+                self.dissipated[k] += limit * rolling_velocity.norm() * dt;
                 rolling::constant_torque(&rolling_velocity, limit)
             };
             self.resisting.set(k, resisting);
@@ -560,9 +618,19 @@ impl Batch {
             // settle and roll past each other, about half are.
             capped.fix_up(self.len, |k, take| {
                 let law = SpringSlider { stiffness: 0.0, damping: 0.0, limit: self.rolling_limit(k) };
-                let (spring, torque) = rolling::epsd_cap(&self.rolling.get(k), &law);
-                self.rolling.set(k, if take { spring } else { self.rolling.get(k) });
+                let trial = self.rolling.get(k);
+                let (spring, torque) = rolling::epsd_cap(&trial, &law);
+                // The cap takes the spring energy beyond it; the dashpot idles.
+                let (mu_r, radius) = (self.rolling_friction[k], self.reduced_radius[k]);
+                let stiffness = rolling::epsd_stiffness(self.normal_stiffness[k], mu_r, radius);
+                let inertia = 1.0 / (self.inv_moments[0][k] + self.inv_moments[1][k]);
+                let damping = 2.0 * eta * (inertia * stiffness).sqrt();
+                let capped = rolling::stored(&trial, stiffness)
+                    - rolling::stored(&spring, stiffness)
+                    - damping * self.rolling_damped.get(k).norm_squared() * dt;
+                self.rolling.set(k, if take { spring } else { trial });
                 self.resisting.set(k, if take { torque } else { self.resisting.get(k) });
+                self.dissipated[k] += if take { capped } else { 0.0 };
             });
         }
         for k in 0..BATCH {
@@ -677,6 +745,8 @@ mod tests {
             b.spring.set(k, vector(1e-7 * (k % 5) as f64 * scale));
             b.rolling.set(k, vector(1e-11 * (k % 3) as f64 * scale));
             b.root[k] = if laws.adhesion == AdhesionLaw::Jkr && continuing { 1e-3 } else { 0.0 };
+            // Continuing contacts were a little smaller or larger before.
+            b.previous_radius[k] = scale * (radius * b.overlap[k]).sqrt() * (1.0 + 0.2 * vector(1.0).y);
         }
         b
     }
@@ -706,6 +776,9 @@ mod tests {
                 before.spring.set(k, n.cross(&Vec3::new(1e-7, 2e-7, 3e-7)));
                 before.rolling.set(k, n.cross(&Vec3::new(3e-11, 1e-11, 2e-11)));
                 before.friction[k] = if k < sliding { 1e-3 } else { 1e3 };
+                // Every fourth a new contact, the others grown or shrunk.
+                let a = (before.reduced_radius[k] * before.overlap[k]).sqrt();
+                before.previous_radius[k] = if k % 4 == 0 { 0.0 } else { a * (0.8 + 0.1 * (k % 5) as f64) };
                 before.rolling_friction[k] = if k < capped { 1e-4 } else { 1e2 };
             }
             let mut after = before.clone();
@@ -726,10 +799,18 @@ mod tests {
                     damping: after.dashpot[k] * before.tangential_damping[k],
                     limit: before.friction[k] * after.load[k],
                 };
-                let mut spring = before.spring.get(k);
-                let (_, sticking) = tangential::stick(&spring, &n, &slip, &damped, dt, &sliding_law);
+                let a_before = before.previous_radius[k];
+                let before_stiffness = before.tangential_ratio[k] * 1.5 * before.modulus[k] * a_before;
+                let (mut spring, _) =
+                    tangential::rescale(&before.spring.get(k), before_stiffness, sliding_law.stiffness);
+                // A new contact's spring runs from its onset, h / v_n ago.
+                let approach = -before.drift.get(k).dot(&n);
+                let onset = if approach > 0.0 { (before.overlap[k] / approach).min(dt) } else { dt };
+                let duration = if a_before > 0.0 { dt } else { onset };
+                assert_eq!(duration, after.duration[k]);
+                let (_, sticking) = tangential::stick(&spring, &n, &slip, &damped, duration, &sliding_law);
                 slid += usize::from(tangential::slides(&sticking, &sliding_law));
-                let force = tangential::force(&mut spring, &n, &slip, &damped, dt, &sliding_law);
+                let force = tangential::force(&mut spring, &n, &slip, &damped, duration, &sliding_law);
                 assert_eq!(spring, after.spring.get(k), "lane {k} of {sliding} sliding");
                 assert_eq!(force, after.tangential.get(k), "lane {k} of {sliding} sliding");
 
@@ -743,11 +824,12 @@ mod tests {
                 };
                 let rolling_velocity = rolling::rolling_part(&(before.spin[0].get(k) - before.spin[1].get(k)), &n);
                 let damped = rolling::rolling_part(&(spins[0] - spins[1]), &n);
-                let mut torque_spring = before.rolling.get(k);
+                let before_stiffness = rolling::epsd_stiffness(1.5 * before.modulus[k] * a_before, mu_r, radius);
+                let (mut torque_spring, _) = rolling::rescale(&before.rolling.get(k), before_stiffness, stiffness);
                 let (wound, _) =
-                    rolling::epsd_elastic(&torque_spring, &n, &rolling_velocity, &damped, dt, &rolling_law);
+                    rolling::epsd_elastic(&torque_spring, &n, &rolling_velocity, &damped, duration, &rolling_law);
                 at_cap += usize::from(rolling::epsd_capped(&wound, &rolling_law));
-                let torque = rolling::epsd(&mut torque_spring, &n, &rolling_velocity, &damped, dt, &rolling_law);
+                let torque = rolling::epsd(&mut torque_spring, &n, &rolling_velocity, &damped, duration, &rolling_law);
                 assert_eq!(torque_spring, after.rolling.get(k), "lane {k} of {capped} capped");
                 assert_eq!(torque, after.resisting.get(k), "lane {k} of {capped} capped");
             }

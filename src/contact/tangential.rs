@@ -46,6 +46,30 @@ pub fn stick(spring: &Vec3, unit: &Vec3, slip: &Vec3, damped: &Vec3, dt: f64, la
     (s, -(s * law.stiffness) - damped * law.damping)
 }
 
+/// The spring `spring` (m) of a contact whose stiffness went from
+/// `previous_stiffness` to `stiffness` (N/m) as its contact radius changed,
+/// and the elastic energy that the change took from it (J, never negative).
+/// Growing, the contact keeps its force (the displacement shrinks by the
+/// stiffness ratio); shrinking, it keeps its displacement, so the force
+/// falls with the radius, as Mindlin & Deresiewicz's unloading does
+/// (J. Appl. Mech. 20, 1953, 327-344). A total-displacement spring kept
+/// unscaled would store more energy as the contact grows, without any work
+/// done on it.
+#[inline(always)]
+pub fn rescale(spring: &Vec3, previous_stiffness: f64, stiffness: f64) -> (Vec3, f64) {
+    let scale = if stiffness > previous_stiffness { previous_stiffness / stiffness } else { 1.0 };
+    let scaled = spring * scale;
+    let lost = 0.5 * (previous_stiffness * spring.norm_squared() - stiffness * scaled.norm_squared());
+    (scaled, lost)
+}
+
+/// Energy stored in the spring `spring` (m) of stiffness `stiffness`
+/// (N/m), J.
+#[inline(always)]
+pub fn stored(spring: &Vec3, stiffness: f64) -> f64 {
+    0.5 * stiffness * spring.norm_squared()
+}
+
 /// Whether the sticking force `f` (N) exceeds the Coulomb limit.
 #[inline(always)]
 pub fn slides(f: &Vec3, law: &SpringSlider) -> bool {

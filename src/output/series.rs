@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 
 /// Header of `series.csv`.
 pub const SERIES_HEADER: &str = "time_s,steps,dt_s,particles,contacts,kinetic_J,potential_J,elastic_J,\
-dissipated_J,energy_drift_J,max_overlap_over_d,floor_force_N,weight_N";
+drag_dissipated_J,contact_dissipated_J,energy_drift_J,max_overlap_over_d,floor_force_N,weight_N";
 
 struct Csv {
     path: PathBuf,
@@ -61,11 +61,11 @@ impl SeriesWriter {
     /// Appends the rows of one output time and flushes them.
     pub fn record(&mut self, sim: &Simulation, snap: &Snapshot) -> Result<(), OutputError> {
         let e0 = *self.initial_energy.get_or_insert(snap.mechanical());
-        let drift = snap.mechanical() + snap.dissipated - e0;
+        let drift = snap.mechanical() + snap.total_dissipated() - e0;
         let path = self.series.path.clone();
         writeln!(
             self.series.out,
-            "{:.12e},{},{:.6e},{},{},{:.12e},{:.12e},{:.12e},{:.12e},{:.6e},{:.12e},{:.12e},{:.12e}",
+            "{:.12e},{},{:.6e},{},{},{:.12e},{:.12e},{:.12e},{:.12e},{:.12e},{:.6e},{:.12e},{:.12e},{:.12e}",
             snap.time,
             sim.steps,
             sim.current_step(),
@@ -75,6 +75,7 @@ impl SeriesWriter {
             snap.potential,
             snap.elastic,
             snap.dissipated,
+            snap.contact_dissipated,
             drift,
             snap.max_overlap,
             snap.wall_force("z_min"),
