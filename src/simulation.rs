@@ -808,27 +808,23 @@ fn stiffest_measures(p: &Particles, contact: &ContactModel) -> (f64, f64) {
 }
 
 /// How much faster than a contact's normal mode its tangential and
-/// rolling modes oscillate, at least 1 (see [`Figures::mode_factor`]).
+/// rolling modes can oscillate, at least 1 (see [`Figures::mode_factor`]).
 /// Tangential: the contact point of two spheres moves against the spring
 /// with the inverse mass 1/m_i + 1/m_j + r_i^2/I_i + r_j^2/I_j = 3.5 / m*
 /// (I = 2/5 m r^2, as against a wall), so omega_t^2 / omega_n^2 =
 /// 3.5 k_t / k_n: 1.73 at nu = 0.25, 2.14 at nu = -0.9. EPSD rolling: the
-/// spring 2.25 k_n mu_r^2 R*^2 on the rolling inertia 1 / I_r =
-/// 2/7 (1/I_i + 1/I_j) gives omega_r^2 / omega_n^2 = 2.25 (2/7) 2.5 mu_r^2
-/// for a sphere on a wall, the largest over sphere pairs.
+/// spring 2.25 k_n mu_r^2 R*^2 turns a sphere on a wall, its spin free
+/// when the tangential spring slides or is off, at omega_r^2 / omega_n^2 =
+/// 2.25 mu_r^2 r^2 m / I = 5.625 mu_r^2, the largest over sphere pairs.
+/// With both springs the two modes couple; the sum of the squares bounds
+/// the highest (the trace of the coupled stiffness over inertia).
 fn mode_factor(contact: &ContactModel) -> f64 {
     let laws = &contact.laws;
-    let tangential = if laws.tangential == TangentialLaw::Mindlin {
-        (3.5 * contact.table.max_tangential_ratio()).sqrt()
-    } else {
-        0.0
-    };
-    let rolling = if laws.rolling == RollingLaw::Epsd {
-        (2.25 * (2.0 / 7.0) * 2.5f64).sqrt() * contact.table.max_rolling_friction()
-    } else {
-        0.0
-    };
-    tangential.max(rolling).max(1.0)
+    let tangential =
+        if laws.tangential == TangentialLaw::Mindlin { 3.5 * contact.table.max_tangential_ratio() } else { 0.0 };
+    let rolling =
+        if laws.rolling == RollingLaw::Epsd { 5.625 * contact.table.max_rolling_friction().powi(2) } else { 0.0 };
+    (tangential + rolling).sqrt().max(1.0)
 }
 
 /// Collision time (s) of the stiffest adhesive impact at closing speed

@@ -217,9 +217,9 @@ impl Jkr {
         self.work_integral(a)
     }
 
-    /// Energy lost (J, negative: stored) when a contact is made at zero
-    /// overlap: the jump from apart onto the branch, `potential` at the
-    /// touching radius.
+    /// The potential (J, negative) at which a contact is made at zero
+    /// overlap, `potential` at the touching radius: the jump from apart
+    /// onto the branch loses its negative.
     pub fn making_energy(&self) -> f64 {
         self.work_integral(self.touching_radius())
     }

@@ -564,8 +564,11 @@ impl Batch {
             let (spring, force) = tangential::slide(&self.tangential.get(k), &law);
             // The slider takes the spring energy beyond the limit; the dashpot idles.
             let damping = self.dashpot[k] * self.tangential_damping[k];
-            let slid = 0.5 * stiffness * (trial.norm_squared() - spring.norm_squared())
-                - damping * self.tangential_damped.get(k).norm_squared() * dt;
+            // Never negative: where the dashpot alone carries the force over
+            // the limit, the cut spring is longer than the trial one.
+            let slid = (0.5 * stiffness * (trial.norm_squared() - spring.norm_squared())
+                - damping * self.tangential_damped.get(k).norm_squared() * dt)
+                .max(0.0);
             self.spring.set(k, if take { spring } else { trial });
             self.tangential.set(k, if take { force } else { self.tangential.get(k) });
             self.dissipated[k] += if take { slid } else { 0.0 };
