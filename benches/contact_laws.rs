@@ -20,7 +20,7 @@
 //!     cargo bench --bench contact_laws -- settling     # part 1 alone
 
 use sedem::case::Case;
-use sedem::particles::Vec3;
+use sedem::geometry::Vec3;
 use sedem::simulation::{RunOptions, Simulation};
 use std::time::Instant;
 

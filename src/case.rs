@@ -490,7 +490,7 @@ pub enum ParticleBlock {
 pub enum TimeStepSpec {
     /// A fixed step, s.
     Fixed(f64),
-    /// `"auto"`: follows the contacts (see `integrate::StepControl`).
+    /// `"auto"`: follows the contacts (see `step_control::StepControl`).
     Named(AutoStep),
 }
 

@@ -2,7 +2,7 @@
 //! wall reactions. They re-evaluate the contacts from the neighbour list, so
 //! the time loop carries none of this cost.
 
-use crate::contact::overlap;
+use crate::geometry::overlap;
 use crate::simulation::Simulation;
 
 /// One contact as reported in outputs.

@@ -14,8 +14,8 @@
 //! clears it, and `Feed::owed_volume` then runs ahead of `fed_volume`.
 
 use crate::case::{Case, CaseError, FeedSpec, SizeSpec};
-use crate::integrate::relaxation_time;
-use crate::particles::{Particles, Vec3};
+use crate::geometry::Vec3;
+use crate::particles::{Particles, relaxation_time};
 use crate::setup::sample_diameters;
 use crate::walls::Domain;
 use rand::{Rng, SeedableRng};

@@ -243,7 +243,7 @@ fn cake_top(profile: &Profile, settings: &LayerSettings) -> f64 {
 mod tests {
     use super::*;
     use crate::case::{Boundaries, DomainSpec, Face};
-    use crate::particles::Vec3;
+    use crate::geometry::Vec3;
 
     fn domain() -> Domain {
         let boundaries = Boundaries {

@@ -8,9 +8,11 @@
 
 pub mod case;
 pub mod contact;
+pub mod contact_state;
 pub mod diagnostics;
 pub mod feed;
 pub mod fluid;
+pub mod geometry;
 pub mod integrate;
 pub mod layer;
 pub mod neighbors;
@@ -18,6 +20,8 @@ pub mod output;
 pub mod particles;
 pub mod run;
 pub mod setup;
+pub mod simd;
 pub mod simulation;
+pub mod step_control;
 pub mod verify;
 pub mod walls;

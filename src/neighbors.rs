@@ -9,7 +9,8 @@
 //! from a per-particle split on, as a half list of the later slots
 //! ([`NeighborList::later_of`]) that holds each pair once for the force loop.
 
-use crate::particles::{Particles, Vec3};
+use crate::geometry::Vec3;
+use crate::particles::Particles;
 use crate::walls::Domain;
 use rayon::prelude::*;
 

@@ -4,11 +4,13 @@
 //! spatial neighbours close in memory; `id` is the stable name of a particle
 //! that every output uses.
 
-use crate::contact::history::ContactState;
-use nalgebra::Vector3;
+use crate::contact_state::ContactState;
+use crate::geometry::Vec3;
 
-/// Three-vector of f64 (m, m/s or N depending on the array).
-pub type Vec3 = Vector3<f64>;
+/// Stokes relaxation time m / (6 pi mu r), s.
+pub fn relaxation_time(mass: f64, radius: f64, viscosity: f64) -> f64 {
+    mass / (6.0 * std::f64::consts::PI * viscosity * radius)
+}
 
 /// All particles, one array per quantity.
 #[derive(Debug, Clone, Default)]

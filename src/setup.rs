@@ -2,7 +2,8 @@
 //! inside the box, and no overlap at the start.
 
 use crate::case::{Case, CaseError, ParticleBlock, SizeSpec};
-use crate::particles::{Particles, Vec3};
+use crate::geometry::Vec3;
+use crate::particles::Particles;
 use crate::walls::Domain;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

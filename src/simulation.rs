@@ -8,11 +8,13 @@ use crate::contact::{ContactModel, ContactStats, Horizon, adhesion, closing_time
 use crate::feed::Feed;
 use crate::fluid::grid::{FluidFace, Grid};
 use crate::fluid::{Fluid, FluidSettings, interval_velocity};
-use crate::integrate::{BodyForces, DriftReport, Integrator, StepControl, StepPolicy, relaxation_time};
+use crate::geometry::Vec3;
+use crate::integrate::{BodyForces, DriftReport, Integrator};
 use crate::layer::{self, LayerSettings, LayerSpec, LayerState};
 use crate::neighbors::NeighborList;
-use crate::particles::{Particles, Vec3};
+use crate::particles::{Particles, relaxation_time};
 use crate::setup;
+use crate::step_control::{StepControl, StepPolicy};
 use crate::walls::Domain;
 use std::fmt;
 use std::time::{Duration, Instant};

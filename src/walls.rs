@@ -1,7 +1,7 @@
 //! The domain box: rigid wall planes, open faces and lateral periodicity.
 
 use crate::case::{DomainSpec, Face};
-use crate::particles::Vec3;
+use crate::geometry::Vec3;
 
 /// One rigid plane of the box. A sphere touches it when its centre is closer
 /// than its radius; the wall counts as a sphere of infinite radius (R* = r).

@@ -27,10 +27,10 @@ fn single_particle_settles_at_the_stokes_velocity() {
 }
 
 /// A grid periodic in x, walled in y, with a floor and an outflow top.
-fn mixed_grid(cells: [usize; 3], spacing: sedem::particles::Vec3) -> sedem::fluid::grid::Grid {
+fn mixed_grid(cells: [usize; 3], spacing: sedem::geometry::Vec3) -> sedem::fluid::grid::Grid {
     use sedem::fluid::grid::{FluidFace, Grid};
     Grid {
-        origin: sedem::particles::Vec3::zeros(),
+        origin: sedem::geometry::Vec3::zeros(),
         cells,
         spacing,
         faces: [
@@ -64,7 +64,8 @@ fn water(inertia: bool, self_correction: bool) -> sedem::fluid::FluidSettings {
 #[test]
 fn fluid_without_particles_stays_at_rest_with_hydrostatic_pressure() {
     use sedem::fluid::Fluid;
-    use sedem::particles::{Particles, Vec3};
+    use sedem::geometry::Vec3;
+    use sedem::particles::Particles;
     let grid = mixed_grid([6, 5, 8], Vec3::new(1e-3, 1.2e-3, 1e-3));
     let settings = water(true, true);
     let mut particles = Particles::default();
@@ -127,7 +128,7 @@ output_interval = 0.002
     let total = |sim: &Simulation| {
         let p = &sim.particles;
         let fluid = sim.fluid.as_ref().expect("coupled");
-        let particles: sedem::particles::Vec3 = (0..p.len()).map(|k| p.velocity[k] * p.mass[k]).sum();
+        let particles: sedem::geometry::Vec3 = (0..p.len()).map(|k| p.velocity[k] * p.mass[k]).sum();
         let scale: f64 = (0..p.len()).map(|k| p.velocity[k].norm() * p.mass[k]).sum::<f64>() + fluid.momentum_scale();
         (particles + fluid.momentum() + fluid.momentum_in_transit(p), scale)
     };
@@ -232,7 +233,8 @@ fn fixed_bed_pressure_drop_matches_carman_kozeny() {
 #[test]
 fn porosity_conserves_solid_volume_and_varies_continuously_across_faces() {
     use sedem::fluid::Fluid;
-    use sedem::particles::{Particles, Vec3};
+    use sedem::geometry::Vec3;
+    use sedem::particles::Particles;
     let h = 4.0e-4;
     let grid = mixed_grid([5, 4, 6], Vec3::repeat(h));
     let settings = water(false, false);

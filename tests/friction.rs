@@ -4,7 +4,7 @@
 
 use sedem::case::Case;
 use sedem::contact::adhesion::{self, Jkr};
-use sedem::particles::Vec3;
+use sedem::geometry::Vec3;
 use sedem::simulation::{RunOptions, Simulation};
 
 /// Radius of the spheres on the floor, m.

@@ -2,7 +2,7 @@
 //! particles: every surviving contact keeps its own springs, to the bit.
 
 use sedem::case::Case;
-use sedem::contact::history::ContactState;
+use sedem::contact_state::ContactState;
 use sedem::simulation::{RunOptions, Simulation};
 
 /// Diameter of the spheres, m: a power of two, so that centres one

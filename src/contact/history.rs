@@ -10,31 +10,8 @@
 //! pairs that drift apart never need their state cleared. Only a case with a
 //! tangential, rolling or adhesion law allocates any of this.
 
+use crate::contact_state::ContactState;
 use crate::neighbors::NeighborList;
-use crate::particles::Vec3;
-
-/// The state of one contact, seen from its first body (the earlier slot of
-/// a pair, or the particle against a wall).
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct ContactState {
-    /// Tangential elastic displacement of the first body relative to the
-    /// second at the contact point, m (the spring force is -k_t times it).
-    pub spring: Vec3,
-    /// Elastic rolling torque on the first body (EPSD law), N m.
-    pub rolling: Vec3,
-    /// Force evaluation at which the bodies last touched (0: never).
-    pub seen: u64,
-    /// JKR: sqrt of the contact radius at that evaluation, m^(1/2) (the
-    /// Newton start of the next).
-    pub contact_root: f64,
-}
-
-impl ContactState {
-    /// The same contact seen from the other body: both springs change sign.
-    fn reversed(self) -> ContactState {
-        ContactState { spring: -self.spring, rolling: -self.rolling, ..self }
-    }
-}
 
 /// The states of the pairs of the current neighbour list.
 #[derive(Debug, Clone, Default)]

@@ -15,17 +15,20 @@ pub mod adhesion;
 pub mod damping;
 pub mod history;
 pub mod normal;
-pub mod overlap;
 pub mod rolling;
 mod rough;
 pub mod tangential;
 
 use crate::case::{AdhesionLaw, Case, RollingLaw, TangentialLaw, WALL_MATERIAL};
+use crate::contact_state::ContactState;
+use crate::geometry::Vec3;
+use crate::geometry::overlap;
 use crate::neighbors::NeighborList;
-use crate::particles::{Particles, Vec3};
+use crate::particles::Particles;
+use crate::simd::Avx2;
 use crate::walls::{Domain, Wall};
 use damping::{NormalDamping, Undamped, Viscoelastic};
-use history::{Carried, ContactState, PairHistory};
+use history::{Carried, PairHistory};
 use rayon::prelude::*;
 use rough::{BATCH, Batch, Held};
 
@@ -327,8 +330,8 @@ pub struct ContactModel {
     /// Per task of the force loop, its scratch lists (kept to reuse their
     /// allocations).
     scratch: Vec<Scratch>,
-    /// Whether the full loop's laws may run in AVX2 registers.
-    wide: bool,
+    /// The full loop's laws run in AVX2 registers where this is given.
+    avx2: Option<Avx2>,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -373,7 +376,7 @@ impl ContactModel {
             predicted: Vec::new(),
             motion: Vec::new(),
             scratch: Vec::new(),
-            wide: crate::integrate::has_avx2(),
+            avx2: Avx2::detect(),
         }
     }
 
@@ -540,7 +543,7 @@ impl ContactModel {
             laws: self.laws,
             evaluation: self.evaluation,
             reach: self.reach,
-            wide: self.wide,
+            avx2: self.avx2,
         };
         let out = Out {
             force: &mut next,
@@ -695,8 +698,8 @@ struct Step<'a> {
     evaluation: u64,
     /// JKR reach beyond touching, m.
     reach: f64,
-    /// Whether the full loop's laws may run in AVX2 registers.
-    wide: bool,
+    /// The full loop's laws run in AVX2 registers where this is given.
+    avx2: Option<Avx2>,
 }
 
 /// The minimum-image separation of [`Domain::separation`] with the periodic
@@ -1101,7 +1104,7 @@ impl Loop<'_> {
     ) {
         let laws = &self.step.laws;
         let batch = &mut pending.batch;
-        batch.compute::<D>(laws, 2.0 * self.step.half_step, self.step.wide);
+        batch.compute::<D>(laws, 2.0 * self.step.half_step, self.step.avx2);
         // A pair is two touching entries, one from each particle.
         let sides = if WALL { 1 } else { 2 };
         for (k, c) in pending.held[..batch.len()].iter().enumerate() {

@@ -12,7 +12,7 @@
 //! component along the normal (twisting) is removed.
 
 use super::SpringSlider;
-use crate::particles::Vec3;
+use crate::geometry::Vec3;
 
 /// The relative angular velocity `relative` (rad/s) without its component
 /// along the contact normal `unit`.

@@ -13,10 +13,11 @@
 //! (no fused multiply-add), so the forces are the same to the bit either way.
 
 use super::damping::NormalDamping;
-use super::history::ContactState;
 use super::{Laws, Motion, PairTable, SpringSlider, Surface, adhesion, normal, rolling, tangential};
 use crate::case::{AdhesionLaw, RollingLaw, TangentialLaw};
-use crate::particles::Vec3;
+use crate::contact_state::ContactState;
+use crate::geometry::Vec3;
+use crate::simd::Avx2;
 
 /// Contacts per batch: four AVX2 registers per quantity.
 pub const BATCH: usize = 16;
@@ -374,16 +375,16 @@ impl Batch {
         state.contact_root = self.root[k];
     }
 
-    /// Runs the laws on every lane; `dt` (s) advances the springs; `wide`
-    /// allows the AVX2 lanes where the CPU has them.
-    pub fn compute<D: NormalDamping>(&mut self, laws: &Laws, dt: f64, wide: bool) {
+    /// Runs the laws on every lane; `dt` (s) advances the springs; given
+    /// `avx2`, the lanes run in AVX2 registers.
+    pub fn compute<D: NormalDamping>(&mut self, laws: &Laws, dt: f64, avx2: Option<Avx2>) {
         #[cfg(target_arch = "x86_64")]
-        if wide && crate::integrate::has_avx2() {
-            // SAFETY: the CPU has AVX2 (checked just above; the detection is cached).
+        if avx2.is_some() {
+            // SAFETY: an `Avx2` exists only where detection found AVX2.
             unsafe { self.laws_avx2::<D>(laws, dt) };
             return;
         }
-        let _ = wide;
+        let _ = avx2;
         self.laws::<D>(laws, dt);
     }
 
@@ -785,7 +786,7 @@ mod tests {
                 before.rolling_friction[k] = if k < capped { 1e-4 } else { 1e2 };
             }
             let mut after = before.clone();
-            after.compute::<Viscoelastic>(&laws, dt, true);
+            after.compute::<Viscoelastic>(&laws, dt, Avx2::detect());
             let (mut slid, mut at_cap) = (0, 0);
             for k in 0..BATCH {
                 let n = before.unit.get(k);
@@ -847,15 +848,15 @@ mod tests {
     /// The AVX2 lanes give the scalar numbers to the bit, for every law.
     #[test]
     fn wide_lanes_match_the_scalar_laws() {
-        if !crate::integrate::has_avx2() {
+        let Some(avx2) = Avx2::detect() else {
             return;
-        }
+        };
         for adhesion in [AdhesionLaw::Off, AdhesionLaw::Dmt, AdhesionLaw::Jkr] {
             for rolling in [RollingLaw::Off, RollingLaw::ConstantTorque, RollingLaw::Epsd] {
                 let laws = Laws { tangential: TangentialLaw::Mindlin, rolling, adhesion, rolling_damping: 0.3 };
                 let (mut narrow, mut wide) = (batch(&laws), batch(&laws));
-                narrow.compute::<Viscoelastic>(&laws, 1e-7, false);
-                wide.compute::<Viscoelastic>(&laws, 1e-7, true);
+                narrow.compute::<Viscoelastic>(&laws, 1e-7, None);
+                wide.compute::<Viscoelastic>(&laws, 1e-7, Some(avx2));
                 let bits = |b: &Batch, k: usize| {
                     let o = b.outcome(k);
                     let vectors = [o.force, o.torque[0], o.torque[1], b.spring.get(k), b.rolling.get(k)];

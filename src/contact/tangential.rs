@@ -10,7 +10,7 @@
 //! modulus, k_n = 1.5 E a). This is LAMMPS's `tangential mindlin` law.
 
 use super::SpringSlider;
-use crate::particles::Vec3;
+use crate::geometry::Vec3;
 
 /// Mindlin's ratio k_t / k_n = 2 (1 - nu) / (2 - nu) for Poisson ratio `nu`.
 pub fn stiffness_ratio(nu: f64) -> f64 {

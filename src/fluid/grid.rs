@@ -13,7 +13,7 @@
 //! The momentum exchange also folds an outflow face's own nodes inward
 //! ([`Grid::momentum_stencil`]).
 
-use crate::particles::Vec3;
+use crate::geometry::Vec3;
 
 /// What one face of the fluid domain does.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -32,7 +32,8 @@ pub mod drag;
 pub mod grid;
 pub mod linsolve;
 
-use crate::particles::{Particles, Vec3};
+use crate::geometry::Vec3;
+use crate::particles::Particles;
 use drag::DragLaw;
 use faer::Par;
 use grid::{FluidFace, Grid, Lattice, Stencil};

@@ -12,7 +12,7 @@
 //! four partial sums. A CPU without AVX2 runs the scalar loop.
 
 use super::{Drift, DriftSums, LANES, Spin};
-use crate::particles::Vec3;
+use crate::geometry::Vec3;
 use std::arch::x86_64::*;
 
 // The kernel reads `&[Vec3]` as consecutive f64 triples.

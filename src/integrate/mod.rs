@@ -1,4 +1,4 @@
-//! Time integration and step-size control.
+//! Time integration.
 //!
 //! The step is a Strang splitting, kick-drift-kick: half a kick with the
 //! contact force, the *exact* flow of gravity, buoyancy and Stokes drag
@@ -13,8 +13,9 @@
 #[cfg(target_arch = "x86_64")]
 mod avx2;
 
-use crate::contact::{ContactStats, normal};
-use crate::particles::{Particles, Vec3};
+use crate::geometry::Vec3;
+use crate::particles::Particles;
+use crate::simd::Avx2;
 use rayon::prelude::*;
 
 /// Body forces acting on every particle outside contacts.
@@ -24,11 +25,6 @@ pub struct BodyForces {
     pub gravity: Vec<Vec3>,
     /// Whether Stokes drag acts (viscosity > 0).
     pub drag: bool,
-}
-
-/// Stokes relaxation time m / (6 pi mu r), s.
-pub fn relaxation_time(mass: f64, radius: f64, viscosity: f64) -> f64 {
-    mass / (6.0 * std::f64::consts::PI * viscosity * radius)
 }
 
 /// Coefficients of the exact free flight over one step `dt` for a particle
@@ -117,9 +113,8 @@ pub struct Integrator {
     /// rotational relaxation time tau_r = I / (8 pi mu r^3) = 0.3 tau.
     spin_decay: Vec<f64>,
     for_step: f64,
-    /// Run the AVX2 kernels of the drift and the spin kick (where the CPU
-    /// has AVX2; same results).
-    wide: bool,
+    /// Run the AVX2 kernels of the drift and the spin kick (same results).
+    avx2: Option<Avx2>,
     /// Time (s) of the last force and torque not yet given to the
     /// velocities: the closing half kick, deferred into the next step's
     /// opening one (both use the same force), which saves a pass over the
@@ -136,22 +131,9 @@ impl Default for Integrator {
             settle: Vec::new(),
             spin_decay: Vec::new(),
             for_step: 0.0,
-            wide: has_avx2(),
+            avx2: Avx2::detect(),
             owed_kick: 0.0,
         }
-    }
-}
-
-/// Whether this CPU runs the AVX2 kernels: detected at run time, so one
-/// binary serves every x86-64 machine.
-pub(crate) fn has_avx2() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::arch::is_x86_feature_detected!("avx2")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
     }
 }
 
@@ -164,7 +146,7 @@ impl Integrator {
     /// allowed the AVX2 kernels where the CPU has it (`true`): the two give
     /// the same numbers to the bit, which tests check.
     pub fn with_vector_kernels(mut self, allowed: bool) -> Self {
-        self.wide = allowed && has_avx2();
+        self.avx2 = if allowed { Avx2::detect() } else { None };
         self
     }
 
@@ -220,7 +202,7 @@ impl Integrator {
             decay: &self.decay,
             reach: &self.reach,
             settle: &self.settle,
-            wide: self.wide,
+            avx2: self.avx2,
             gravity: &body.gravity,
             force,
             inv_mass,
@@ -285,7 +267,7 @@ impl Integrator {
         let (torque, inv_inertia) = (&torque[..n], &inv_inertia[..n]);
         let decay = &self.spin_decay[..if drag { n } else { 0 }];
         let fluid_spin = &fluid_spin[..if fluid_spin.len() == n { n } else { 0 }];
-        let spin = Spin { torque, inv_inertia, decay, fluid_spin, owed, half, wide: self.wide };
+        let spin = Spin { torque, inv_inertia, decay, fluid_spin, owed, half, avx2: self.avx2 };
         if parallel {
             angular_velocity.par_chunks_mut(CHUNK).enumerate().for_each(|(c, w)| spin.range(c * CHUNK, w, drag));
         } else {
@@ -338,8 +320,8 @@ struct Spin<'a> {
     /// The owed closing kick and the opening half kick, s.
     owed: f64,
     half: f64,
-    /// Whether the AVX2 kernel runs whole blocks of four.
-    wide: bool,
+    /// The AVX2 kernel runs whole blocks of four where this is given.
+    avx2: Option<Avx2>,
 }
 
 impl Spin<'_> {
@@ -350,8 +332,8 @@ impl Spin<'_> {
     fn range(&self, first: usize, w: &mut [Vec3], drag: bool) {
         let mut start = 0;
         #[cfg(target_arch = "x86_64")]
-        if self.wide {
-            // SAFETY: `wide` is set only where the CPU has AVX2.
+        if self.avx2.is_some() {
+            // SAFETY: an `Avx2` exists only where detection found AVX2.
             start =
                 unsafe { if drag { avx2::spin::<true>(self, first, w) } else { avx2::spin::<false>(self, first, w) } };
         }
@@ -408,8 +390,8 @@ struct Drift<'a> {
     decay: &'a [f64],
     reach: &'a [f64],
     settle: &'a [f64],
-    /// Whether the AVX2 kernel runs the plain drag drift.
-    wide: bool,
+    /// The AVX2 kernel runs the plain drag drift where this is given.
+    avx2: Option<Avx2>,
     gravity: &'a [Vec3],
     force: &'a [Vec3],
     inv_mass: &'a [f64],
@@ -465,10 +447,10 @@ impl Drift<'_> {
         let half = 0.5 * self.dt;
         let mut sums = DriftSums::default();
         let mut start = 0;
-        if DRAG && !FLUID && self.wide {
+        if DRAG && !FLUID && self.avx2.is_some() {
             #[cfg(target_arch = "x86_64")]
             {
-                // SAFETY: `wide` is set only where the CPU has AVX2.
+                // SAFETY: an `Avx2` exists only where detection found AVX2.
                 start = unsafe { avx2::drift::<SPEED>(self, first, x, low, v, speed, &mut sums) };
             }
         }
@@ -530,121 +512,10 @@ impl Drift<'_> {
     }
 }
 
-/// How the step is chosen.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum StepPolicy {
-    /// A fixed step, s.
-    Fixed(f64),
-    /// Adaptive: see [`StepControl::next_step`].
-    Auto {
-        /// Steps per Hertz collision time.
-        steps_per_collision: f64,
-        /// Largest step allowed, s.
-        max_step: f64,
-    },
-}
-
-/// Chooses the next step from the contacts present and imminent.
-#[derive(Debug, Clone)]
-pub struct StepControl {
-    /// The policy.
-    pub policy: StepPolicy,
-    /// (K/m*)^2 of the stiffest possible pair, for impacts not begun yet.
-    pub stiffest: f64,
-    /// |g|, m/s^2.
-    pub gravity: f64,
-    /// Neighbour skin, m.
-    pub skin: f64,
-    current: f64,
-    /// Largest squared impact measure q^2 whose collision time still allows
-    /// the current step (adaptive policy only).
-    measure_limit: f64,
-    /// Consecutive steps for which a larger step would have been acceptable.
-    growth_streak: u32,
-}
-
-impl StepControl {
-    /// A controller. An adaptive one starts at `max_step` and comes down
-    /// to what the first contact statistics allow.
-    pub fn new(policy: StepPolicy, stiffest: f64, gravity: f64, skin: f64) -> Self {
-        let (current, measure_limit) = match policy {
-            StepPolicy::Fixed(dt) => (dt, f64::NAN),
-            StepPolicy::Auto { steps_per_collision, max_step } => {
-                (max_step, (normal::measure_time_factor() / (steps_per_collision * max_step)).powi(10))
-            }
-        };
-        StepControl { policy, stiffest, gravity, skin, current, measure_limit, growth_streak: 0 }
-    }
-
-    /// The step in force now, s.
-    pub fn current(&self) -> f64 {
-        self.current
-    }
-
-    /// The next step, given the contact statistics and the largest speed
-    /// (m/s). In auto mode a step L is acceptable when it is at most
-    /// - `max_step`, and the step that keeps every displacement under a
-    ///   quarter skin;
-    /// - the current contacts' collision time / steps_per_collision (the
-    ///   collision time of each contact from its closing speed and stored
-    ///   elastic energy);
-    /// - for contacts that have not begun: half the shortest time in which a
-    ///   gap could close at its pair's closing speed (exact free flight, any
-    ///   length), unless the step also resolves an impact of the stiffest
-    ///   pair at the largest possible closing speed.
-    ///
-    /// Steps are powers of two below `max_step`: the step halves until it is
-    /// acceptable, and doubles when twice it would be acceptable, at once if
-    /// nothing touches, else only after that has held for four collision
-    /// times of steps (a step that changes inside a collision breaks the
-    /// symplectic energy balance of a bounce; resting contacts may coarsen). Collision times enter through
-    /// t_c <= L  <=>  q^2 >= (c / (N L))^10, so no power is evaluated per step.
-    pub fn next_step(&mut self, stats: &ContactStats, max_speed: f64) -> f64 {
-        let (steps, max_step) = match self.policy {
-            StepPolicy::Fixed(dt) => return dt,
-            StepPolicy::Auto { steps_per_collision, max_step } => (steps_per_collision, max_step),
-        };
-        let g = self.gravity;
-        let v_close = 2.0 * max_speed + g * self.current;
-        // Largest T with a T + b T^2 <= budget.
-        let within = |a: f64, b: f64, budget: f64| {
-            if b > 0.0 {
-                (-a + (a * a + 4.0 * b * budget).sqrt()) / (2.0 * b)
-            } else if a > 0.0 {
-                budget / a
-            } else {
-                f64::INFINITY
-            }
-        };
-        let free_limit = max_step.min(within(max_speed, 0.5 * g, 0.25 * self.skin));
-        let gap_step = 0.5 * stats.min_closing_time.max(0.0);
-        let impact = (self.stiffest * v_close).powi(2);
-        let acceptable = |step: f64, limit: f64| {
-            step <= free_limit
-                && (stats.touching == 0 || stats.impact_measure <= limit)
-                && (step <= gap_step || impact <= limit)
-        };
-        while !acceptable(self.current, self.measure_limit) && self.current > f64::MIN_POSITIVE {
-            self.current *= 0.5;
-            self.measure_limit *= 1024.0;
-        }
-        if acceptable(2.0 * self.current, self.measure_limit / 1024.0) {
-            self.growth_streak += 1;
-            if stats.touching == 0 || self.growth_streak as f64 > 4.0 * steps {
-                self.current *= 2.0;
-                self.measure_limit /= 1024.0;
-                self.growth_streak = 0;
-            }
-        } else {
-            self.growth_streak = 0;
-        }
-        self.current
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::particles::relaxation_time;
 
     /// The AVX2 drift (where this CPU has it) and the scalar loop give the
     /// same state and report to the bit, with two materials mixed within

@@ -10,7 +10,7 @@
 //! Overlaps larger than 1e-5 of the radius sum lose nothing that matters
 //! in plain doubles and skip this.
 
-use crate::particles::Vec3;
+use crate::geometry::Vec3;
 
 /// Splits a into two halves with 26 significant bits each (Dekker 1971).
 #[inline(always)]
