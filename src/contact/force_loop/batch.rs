@@ -12,9 +12,10 @@
 //! arithmetic of the one-contact-at-a-time law, operation for operation
 //! (no fused multiply-add), so the forces are the same to the bit either way.
 
-use super::damping::NormalDamping;
-use super::{Laws, Motion, PairTable, SpringSlider, Surface, adhesion, normal, rolling, tangential};
+use super::Motion;
 use crate::case::{AdhesionLaw, RollingLaw, TangentialLaw};
+use crate::contact::damping::NormalDamping;
+use crate::contact::{Laws, PairTable, SpringSlider, Surface, adhesion, normal, rolling, tangential};
 use crate::contact_state::ContactState;
 use crate::geometry::Vec3;
 use crate::simd::Avx2;
