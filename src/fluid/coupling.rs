@@ -1,0 +1,158 @@
+//! The particles' side of the coupling: porosity deposited on cells and
+//! faces, the drag factor at each particle, the fluid velocity, spin and
+//! pressure-gradient force handed to the particles, and the momentum the
+//! drag has in transit between them.
+
+use super::grid::{Grid, Lattice, Stencil};
+use super::self_mobility::screening;
+use super::*;
+use crate::geometry::Vec3;
+use crate::particles::Particles;
+
+/// A particle's stencils on the four lattices.
+pub(super) struct Stencils {
+    pub(super) cells: Stencil,
+    pub(super) faces: [Stencil; 3],
+}
+
+pub(super) fn stencils(grid: &Grid, x: &Vec3) -> Stencils {
+    Stencils {
+        cells: grid.stencil(Lattice::Cells, x),
+        faces: [0, 1, 2].map(|a| grid.momentum_stencil(Lattice::Faces(a), x)),
+    }
+}
+
+#[inline]
+pub(super) fn sample(stencil: &Stencil, field: &[f64]) -> f64 {
+    stencil.iter().map(|&(n, w)| w * field[n as usize]).sum()
+}
+
+#[inline]
+pub(super) fn deposit(stencil: &Stencil, field: &mut [f64], amount: f64) {
+    for &(n, w) in stencil {
+        field[n as usize] += w * amount;
+    }
+}
+
+/// Porosity of each cell of `grid` from the particles alone (the coupled
+/// fluid's kernel: solid volume is conserved to round-off).
+pub fn cell_porosity(grid: &Grid, p: &Particles) -> Vec<f64> {
+    let mut solid = vec![0.0; grid.cell_count()];
+    for k in 0..p.len() {
+        deposit(&grid.stencil(Lattice::Cells, &p.position[k]), &mut solid, volume(p.radius[k]));
+    }
+    let cell_volume = grid.cell_volume();
+    solid.iter().map(|v| 1.0 - v / cell_volume).collect()
+}
+
+/// Mean velocity of particle `k` over the fluid interval of `dt` s now
+/// ending, m/s: from its drag impulse J = (m f / tau) (u dt - dx) against
+/// the fluid velocity u it saw. Steadier than its velocity now, which its
+/// contacts may be rattling.
+pub fn interval_velocity(p: &Particles, k: usize, dt: f64) -> Vec3 {
+    p.fluid_velocity[k] - p.drag_impulse[k] * (p.relaxation_time[k] / (p.drag_factor[k] * p.mass[k] * dt))
+}
+
+pub(super) fn volume(r: f64) -> f64 {
+    4.0 / 3.0 * std::f64::consts::PI * r.powi(3)
+}
+
+impl Fluid {
+    pub(super) fn deposit_porosity(&mut self, p: &Particles) {
+        self.porosity = cell_porosity(&self.grid, p);
+        for f in &mut self.face_porosity {
+            f.iter_mut().for_each(|e| *e = 0.0);
+        }
+        for k in 0..p.len() {
+            let v = volume(p.radius[k]);
+            for a in 0..3 {
+                deposit(&self.grid.stencil(Lattice::Faces(a), &p.position[k]), &mut self.face_porosity[a], v);
+            }
+        }
+        for a in 0..3 {
+            let lattice = Lattice::Faces(a);
+            for (n, e) in self.face_porosity[a].iter_mut().enumerate() {
+                *e = 1.0 - *e / self.grid.node_volume(lattice, n);
+            }
+        }
+    }
+
+    /// Drag factor of particle `k` for the coming interval: the case's law
+    /// at the local porosity and slip, against the undisturbed velocity
+    /// (self-induced velocity removed, as screened by the neighbours).
+    pub(super) fn drag_factor(&self, p: &Particles, k: usize, s: &Stencils) -> f64 {
+        let eps = sample(&s.cells, &self.porosity).clamp(1e-3, 1.0);
+        let law = self.settings.drag;
+        let d = 2.0 * p.radius[k];
+        let slip = p.fluid_velocity[k] - p.velocity[k];
+        let re = if law.needs_reynolds() {
+            self.settings.density * d * eps * slip.norm() / self.settings.viscosity
+        } else {
+            0.0
+        };
+        let f = law.factor(eps, re);
+        let Some(mobility) = &self.self_mobility else { return f };
+        let alpha = mobility.alpha_per_diameter(&s.faces, &slip) * d;
+        // The trilinear kernel's width per axis is h / sqrt(6); the Brinkman
+        // length of the neighbours' drag is l = d / sqrt(18 f (1 - eps)).
+        // Only the neighbours screen: the particle's own deposit is taken out.
+        let own = volume(p.radius[k]) * s.cells.iter().map(|&(_, w)| w * w).sum::<f64>() / self.grid.cell_volume();
+        let neighbours = (1.0 - eps - own).max(0.0);
+        let sigma = self.grid.cell_volume().cbrt() / 6f64.sqrt();
+        let screen = screening(sigma * (18.0 * f * neighbours).sqrt() / d);
+        f / (1.0 - screen * alpha * f).max(0.5)
+    }
+
+    /// Fluid velocity, pressure-gradient acceleration and drag factor at
+    /// each particle for the coming interval.
+    pub(super) fn hand_to_particles(&self, p: &mut Particles) {
+        for k in 0..p.len() {
+            let s = stencils(&self.grid, &p.position[k]);
+            let u = Vec3::from_fn(|a, _| sample(&s.faces[a], &self.velocity[a]));
+            // With the face porosity's weights (not folded): the fluid's
+            // eps grad p and the spheres' V grad p then sum to grad p.
+            let gradient = Vec3::from_fn(|a, _| {
+                let share = self.grid.stencil(Lattice::Faces(a), &p.position[k]);
+                share.iter().map(|&(n, w)| w * self.pressure_gradient(a, n as usize)).sum::<f64>()
+            });
+            let v = volume(p.radius[k]);
+            p.fluid_velocity[k] = u;
+            if !p.fluid_spin.is_empty() {
+                p.fluid_spin[k] = self.spin_at(&p.position[k]);
+            }
+            p.fluid_acceleration[k] = (self.body_force - gradient) * (v * p.inv_mass[k]);
+            if self.steps == 0 {
+                p.drag_factor[k] = self.drag_factor(p, k, &s);
+            }
+        }
+    }
+
+    /// The fluid's angular velocity at `x` (m): half the curl of the
+    /// interpolated velocity, rad/s, each derivative a central difference
+    /// over one cell of the (trilinear) interpolant, so a linear field's is
+    /// exact. It drives the particles' rotational Stokes drag.
+    pub fn spin_at(&self, x: &Vec3) -> Vec3 {
+        let derivative = |component: usize, along: usize| {
+            let mut offset = Vec3::zeros();
+            offset[along] = 0.5 * self.grid.spacing[along];
+            let at = |y: Vec3| sample(&self.grid.stencil(Lattice::Faces(component), &y), &self.velocity[component]);
+            (at(x + offset) - at(x - offset)) / self.grid.spacing[along]
+        };
+        0.5 * Vec3::new(
+            derivative(2, 1) - derivative(1, 2),
+            derivative(0, 2) - derivative(2, 0),
+            derivative(1, 0) - derivative(0, 1),
+        )
+    }
+
+    /// Momentum booked but not yet delivered, N s: what the implicit
+    /// particle response took from the fluid ahead of the particles, and the
+    /// pressure impulse the particles will receive in the coming interval.
+    /// Particles + fluid + this is what the exchange conserves.
+    pub fn momentum_in_transit(&self, p: &Particles) -> Vec3 {
+        let ahead = Vec3::from_fn(|a, _| self.advance[a].iter().sum());
+        let pending: Vec3 = (0..p.len()).map(|k| p.fluid_acceleration[k] * p.mass[k]).sum::<Vec3>()
+            - self.body_force * (0..p.len()).map(|k| volume(p.radius[k])).sum::<f64>();
+        ahead + pending * self.settings.time_step
+    }
+}

@@ -1,0 +1,197 @@
+//! The projection: div(eps grad p) on a fixed pattern, solved with faer's
+//! preconditioned, warm-started CG, so that d eps/dt + div(eps u) = 0
+//! holds to the solver tolerance; the pressure gradient on the faces.
+
+use super::grid::{FluidFace, Grid, Lattice};
+use super::linsolve::{SolveFailure, SpdMatrix};
+use super::*;
+use faer::Par;
+
+impl Fluid {
+    /// The pressure matrix's pattern: each cell and its face neighbours.
+    pub(super) fn pressure_pattern(grid: &Grid) -> SpdMatrix {
+        let d = grid.cells;
+        SpdMatrix::with_pattern(grid.cell_count(), |c| {
+            let idx = [c % d[0], (c / d[0]) % d[1], c / (d[0] * d[1])];
+            let mut cols = vec![c];
+            for b in 0..3 {
+                for step in [-1i64, 1] {
+                    let t = idx[b] as i64 + step;
+                    let t = if grid.periodic(b) { t.rem_euclid(d[b] as i64) } else { t };
+                    if (0..d[b] as i64).contains(&t) {
+                        let mut j = idx;
+                        j[b] = t as usize;
+                        cols.push(Grid::index(d, j[0], j[1], j[2]));
+                    }
+                }
+            }
+            cols
+        })
+    }
+
+    /// The face nodes of cell `c` along axis `b`: (minus face, plus face).
+    pub(super) fn cell_faces(&self, c: usize, b: usize) -> (usize, usize) {
+        let d = self.grid.cells;
+        let fd = self.grid.dims(Lattice::Faces(b));
+        let idx = [c % d[0], (c / d[0]) % d[1], c / (d[0] * d[1])];
+        let mut plus = idx;
+        plus[b] += 1;
+        if self.grid.periodic(b) {
+            plus[b] %= d[b];
+        }
+        (Grid::index(fd, idx[0], idx[1], idx[2]), Grid::index(fd, plus[0], plus[1], plus[2]))
+    }
+
+    /// The cells on the minus and plus side of face node `n` of lattice `b`.
+    pub(super) fn face_cells(&self, b: usize, n: usize) -> (Option<usize>, Option<usize>) {
+        let d = self.grid.cells;
+        let fd = self.grid.dims(Lattice::Faces(b));
+        let idx = [n % fd[0], (n / fd[0]) % fd[1], n / (fd[0] * fd[1])];
+        let cell = |i: i64| -> Option<usize> {
+            let i = if self.grid.periodic(b) { i.rem_euclid(d[b] as i64) } else { i };
+            (0..d[b] as i64).contains(&i).then(|| {
+                let mut j = idx;
+                j[b] = i as usize;
+                Grid::index(d, j[0], j[1], j[2])
+            })
+        };
+        (cell(idx[b] as i64 - 1), cell(idx[b] as i64))
+    }
+
+    /// Whether the projection moves face node `n` of lattice `b` (all but
+    /// walls and inflow faces).
+    pub(super) fn projected(&self, b: usize, n: usize) -> bool {
+        self.components[b].projected[n]
+    }
+
+    /// Pressure gradient on face node `n` of lattice `b`, Pa/m (zero on
+    /// walls and inflow faces, where the normal velocity is imposed). On an
+    /// outflow face it is taken across the half cell to the face pressure.
+    pub(super) fn pressure_gradient(&self, b: usize, n: usize) -> f64 {
+        self.gradient_to_face(b, n, |side| self.medium_pressure(b, n, side))
+    }
+
+    /// As [`Self::pressure_gradient`] with the face pressure `face(side)` on
+    /// outflow faces.
+    pub(super) fn gradient_to_face(&self, b: usize, n: usize, face: impl Fn(usize) -> f64) -> f64 {
+        let h = self.grid.spacing[b];
+        match self.face_cells(b, n) {
+            (Some(m), Some(q)) => (self.pressure[q] - self.pressure[m]) / h,
+            (None, Some(q)) if self.grid.faces[b][0] == FluidFace::Outflow => (self.pressure[q] - face(0)) / (0.5 * h),
+            (Some(m), None) if self.grid.faces[b][1] == FluidFace::Outflow => (face(1) - self.pressure[m]) / (0.5 * h),
+            _ => 0.0,
+        }
+    }
+
+    /// Divergence of eps u per cell plus the porosity change rate, 1/s.
+    pub(super) fn continuity_residual(&self) -> Vec<f64> {
+        let dt = self.settings.time_step;
+        (0..self.grid.cell_count())
+            .map(|c| {
+                let mut div = (self.porosity[c] - self.previous_porosity[c]) / dt;
+                for b in 0..3 {
+                    let (m, q) = self.cell_faces(c, b);
+                    let flux = |n: usize| self.face_porosity[b][n] * self.velocity[b][n];
+                    div += (flux(q) - flux(m)) / self.grid.spacing[b];
+                }
+                div
+            })
+            .collect()
+    }
+
+    /// Projection: -div(kappa grad p) = -(div(eps u*) + d eps/dt), then
+    /// eps u = eps u* - kappa grad p.
+    pub(super) fn project(&mut self, par: Par) -> Result<(), SolveFailure> {
+        let cells = self.grid.cell_count();
+        let mut values = vec![0.0; self.pressure_matrix.values_mut().len()];
+        for c in 0..cells {
+            for b in 0..3 {
+                let h2 = self.grid.spacing[b].powi(2);
+                let (m, q) = self.cell_faces(c, b);
+                for (face, other) in [(m, self.face_cells(b, m).0), (q, self.face_cells(b, q).1)] {
+                    let kappa = self.kappa(b, face) / h2;
+                    match other {
+                        Some(o) => {
+                            values[self.pressure_matrix.diagonal_entry(c)] += kappa;
+                            values[self.pressure_matrix.entry(c, o)] -= kappa;
+                        }
+                        None => {
+                            let side = usize::from(face == q);
+                            if self.grid.faces[b][side] == FluidFace::Outflow {
+                                values[self.pressure_matrix.diagonal_entry(c)] +=
+                                    2.0 * kappa / self.medium_factor(b, face);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        // Take the old pressure gradient back out with the projection's own
+        // coefficient, then project with the whole new pressure: in a
+        // steady state the two cancel and u* is the answer.
+        for b in 0..3 {
+            for n in 0..self.velocity[b].len() {
+                if self.projected(b, n) {
+                    let factor = self.medium_factor(b, n);
+                    if factor > 1.0 {
+                        // A medium's face pressure follows the face velocity,
+                        // which the predictor's copy has replaced: that node
+                        // is projected in full, implicitly in its velocity.
+                        self.velocity[b][n] /= factor;
+                        continue;
+                    }
+                    let eps = self.face_porosity[b][n].max(1e-3);
+                    self.velocity[b][n] += self.kappa(b, n) / eps * self.pressure_gradient(b, n);
+                }
+            }
+        }
+        let residual = self.continuity_residual();
+        let before = residual.iter().map(|r| r * r).sum::<f64>().sqrt();
+        let mut rhs: Vec<f64> = residual.iter().map(|r| -r).collect();
+        if !self.anchored {
+            // Closed or periodic: p is fixed up to a constant, which cell 0
+            // anchors (A_00 doubled keeps every exact solution of the
+            // consistent system); the mean of the rhs is round-off.
+            let mean = rhs.iter().sum::<f64>() / cells as f64;
+            rhs.iter_mut().for_each(|r| *r -= mean);
+            values[self.pressure_matrix.diagonal_entry(0)] *= 2.0;
+        }
+        self.pressure_matrix.values_mut().copy_from_slice(&values);
+        let mut p = if self.settings.warm_start { self.pressure.clone() } else { vec![0.0; cells] };
+        self.pressure_solver.solve(&self.pressure_matrix, &rhs, &mut p, par)?;
+        self.pressure = p;
+        for b in 0..3 {
+            for n in 0..self.velocity[b].len() {
+                if self.projected(b, n) {
+                    let eps = self.face_porosity[b][n].max(1e-3);
+                    // The medium's share of the gradient is in the factor.
+                    let gradient = self.gradient_to_face(b, n, |_| 0.0);
+                    self.velocity[b][n] -= self.kappa(b, n) / (eps * self.medium_factor(b, n)) * gradient;
+                }
+            }
+        }
+        self.outflow_volume += self.settings.time_step * self.outflow_rate();
+        self.inflow_volume += self.settings.time_step * self.inflow_rate();
+        let residual = self.continuity_residual();
+        let divergence = residual.iter().fold(0.0f64, |m, r| m.max(r.abs()));
+        let after = residual.iter().map(|r| r * r).sum::<f64>().sqrt();
+        let max_speed = self.velocity.iter().flatten().fold(0.0f64, |m, u| m.max(u.abs()));
+        self.last =
+            ExchangeReport { divergence, relative_divergence: after / before.max(f64::MIN_POSITIVE), max_speed };
+        Ok(())
+    }
+
+    /// Horizontal mean of the pressure at height `z` (m) above the grid's
+    /// origin, linear between cell-centre layers, Pa.
+    pub fn mean_pressure_at(&self, z: f64) -> f64 {
+        let [nx, ny, nz] = self.grid.cells;
+        let layer = |k: usize| self.pressure[k * nx * ny..(k + 1) * nx * ny].iter().sum::<f64>() / (nx * ny) as f64;
+        let s = ((z - self.grid.origin.z) / self.grid.spacing.z - 0.5).clamp(0.0, (nz - 1) as f64);
+        let k = (s.floor() as usize).min(nz.saturating_sub(2));
+        if nz == 1 {
+            return layer(0);
+        }
+        let w = s - k as f64;
+        (1.0 - w) * layer(k) + w * layer(k + 1)
+    }
+}
