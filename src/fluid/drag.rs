@@ -5,8 +5,8 @@
 //! -V_p grad p, "model A"), batch settling of a homogeneous suspension at
 //! zero volume flux gives v / v_t = eps^2 / f(eps): plain Stokes drag
 //! settles as eps^2, Di Felice's correction as eps^(1 + chi) ~ eps^4.7,
-//! close to Richardson–Zaki's eps^4.65 (README, "Hindered settling").
-//! Sources are cross-checked in the README.
+//! close to Richardson–Zaki's eps^4.65 (docs/verification.md, hindered settling).
+//! Sources are cross-checked in docs/model.md.
 
 use serde::Deserialize;
 
