@@ -95,7 +95,7 @@ fn settling() {
             *wall += start.elapsed().as_secs_f64();
         }
     }
-    let entries = |sim: &Simulation| sim.counters.contact_entries as f64 / sim.steps as f64;
+    let entries = |sim: &Simulation| sim.counters().contact_entries as f64 / sim.steps() as f64;
     let (base, base_entries) = (settling_walls[0], entries(&settling[0]));
     for ((name, _, _), (sim, &wall)) in settling_variants.iter().zip(settling.iter().zip(&settling_walls)) {
         let per_entry = (wall / entries(sim)) / (base / base_entries);
@@ -108,20 +108,21 @@ fn settling() {
 fn settled_bed(steps: u64, rounds: usize) {
     let mut bed = Simulation::new(&variant("", ""), RunOptions::default()).expect("valid start");
     bed.advance_to(0.04).expect("stable");
-    let slots = bed.particles.slots_by_id(bed.initial_count);
-    println!("settled bed: {} particles, {} contact entries", bed.particles.len(), bed.last_stats.touching);
+    let slots = bed.particles().slots_by_id(bed.initial_count());
+    println!("settled bed: {} particles, {} contact entries", bed.particles().len(), bed.last_stats().touching);
     let mut sims: Vec<Simulation> = VARIANTS
         .iter()
         .map(|(_, material, contact)| {
             let mut sim = Simulation::new(&variant(material, contact), RunOptions::default()).expect("valid start");
-            let p = &mut sim.particles;
-            for k in 0..p.len() {
-                let from = slots[p.id[k] as usize].expect("no particle is lost");
-                p.position[k] = bed.particles.position[from];
-                p.position_low[k] = bed.particles.position_low[from];
-                p.velocity[k] = Vec3::zeros();
-            }
-            sim.rebuild_neighbors();
+            let settled = bed.particles();
+            sim.rearrange(|p| {
+                for k in 0..p.len() {
+                    let from = slots[p.id[k] as usize].expect("no particle is lost");
+                    p.position[k] = settled.position[from];
+                    p.position_low[k] = settled.position_low[from];
+                    p.velocity[k] = Vec3::zeros();
+                }
+            });
             sim.compute_forces(0.0);
             sim
         })
@@ -131,10 +132,10 @@ fn settled_bed(steps: u64, rounds: usize) {
         for (sim, wall) in sims.iter_mut().zip(&mut walls) {
             // As a run steps: `advance_to` defers each step's closing kick
             // into the next one's opening kick.
-            let (start, first) = (Instant::now(), sim.steps);
-            sim.advance_to(sim.time + steps as f64 * sim.current_step()).expect("stable");
+            let (start, first) = (Instant::now(), sim.steps());
+            sim.advance_to(sim.time() + steps as f64 * sim.current_step()).expect("stable");
             wall.push(start.elapsed().as_secs_f64());
-            assert_eq!(sim.steps - first, steps, "a block runs its steps");
+            assert_eq!(sim.steps() - first, steps, "a block runs its steps");
         }
     }
     let median = |mut v: Vec<f64>| {
@@ -143,8 +144,8 @@ fn settled_bed(steps: u64, rounds: usize) {
     };
     println!("{:<20} {:>13} {:>9} {:>16}", "laws", "Mpart-step/s", "contacts", "x frictionless");
     for ((name, _, _), (sim, wall)) in VARIANTS.iter().zip(sims.iter().zip(&walls)) {
-        let rate = sim.particles.len() as f64 * steps as f64 / median(wall.clone()) / 1e6;
+        let rate = sim.particles().len() as f64 * steps as f64 / median(wall.clone()) / 1e6;
         let ratio = median(wall.iter().zip(&walls[0]).map(|(w, b)| w / b).collect());
-        println!("{name:<20} {rate:>13.2} {:>9} {ratio:>16.2}", sim.last_stats.touching);
+        println!("{name:<20} {rate:>13.2} {:>9} {ratio:>16.2}", sim.last_stats().touching);
     }
 }

@@ -65,13 +65,12 @@ fn main() {
     );
     for warm in [true, false] {
         let mut sim = Simulation::new(&case, RunOptions { parallel: true, ..Default::default() }).expect("valid start");
-        let fluid = sim.fluid.as_mut().expect("coupled");
-        fluid.settings.warm_start = warm;
-        let target = 10.0 * fluid.settings.time_step;
+        sim.set_pressure_warm_start(warm);
+        let target = 10.0 * sim.fluid().expect("coupled").settings.time_step;
         let start = Instant::now();
         sim.advance_to(target).expect("stable");
         let wall = start.elapsed().as_secs_f64();
-        let fluid = sim.fluid.as_ref().expect("coupled");
+        let fluid = sim.fluid().expect("coupled");
         let c = &fluid.counters;
         let share = |d: std::time::Duration| 100.0 * d.as_secs_f64() / wall;
         let fluid_total = c.porosity + c.drag + c.momentum + c.pressure;
@@ -82,7 +81,7 @@ fn main() {
             "{:>10} {:>8.2} {:>9} {:>7.1} {:>7.1} {:>7.1} {:>7.1} {:>7.1} {:>7.1} {:>9.1} {:>9.1}",
             if warm { "on" } else { "off" },
             wall,
-            sim.steps,
+            sim.steps(),
             100.0 - share(fluid_total),
             share(c.porosity),
             share(c.drag),

@@ -55,21 +55,21 @@ fn main() {
         pool.install(|| {
             let options = RunOptions { parallel: threads > 1, ..Default::default() };
             let mut sim = Simulation::new(&case, options).expect("valid start");
-            let n = sim.particles.len();
+            let n = sim.particles().len();
             for seg in 1..=segments {
-                let (steps0, counters0) = (sim.steps, sim.counters.clone());
+                let (steps0, counters0) = (sim.steps(), sim.counters().clone());
                 let start = Instant::now();
                 sim.advance_to(seg as f64 * 0.01).expect("stable");
                 let wall = start.elapsed().as_secs_f64();
-                let steps = sim.steps - steps0;
-                let (now, before) = (&sim.counters, &counters0);
+                let steps = sim.steps() - steps0;
+                let (now, before) = (sim.counters(), &counters0);
                 let spent = |stage: fn(&Counters) -> Duration| {
-                    (now.scaled(stage(now), sim.steps) - before.scaled(stage(before), steps0)).as_secs_f64()
+                    (now.scaled(stage(now), sim.steps()) - before.scaled(stage(before), steps0)).as_secs_f64()
                 };
                 println!(
                     "{n:>7} {threads:>7} {seg:>4} {steps:>7} {wall:>9.2} {:>13.2} {:>9} {:>13.2} {:>14.2} {:>12.2}",
                     n as f64 * steps as f64 / wall / 1e6,
-                    sim.last_stats.touching,
+                    sim.last_stats().touching,
                     spent(|c| c.integration),
                     spent(|c| c.neighbor_search),
                     spent(|c| c.contact_forces),

@@ -68,14 +68,14 @@ impl Snapshot {
 
 /// Measures the simulation now.
 pub fn measure(sim: &Simulation) -> Snapshot {
-    let p = &sim.particles;
-    let table = &sim.contact.table;
-    let lengths = sim.domain.lengths();
+    let p = sim.particles();
+    let table = &sim.contact().table;
+    let lengths = sim.domain().lengths();
     let mut kinetic = 0.0;
     let mut potential = 0.0;
     let mut weight = 0.0;
     for k in 0..p.len() {
-        let g = sim.body.gravity[p.material[k] as usize];
+        let g = sim.body().gravity[p.material[k] as usize];
         kinetic += 0.5 * p.mass[k] * p.velocity[k].norm_squared();
         if p.rotates() && p.inv_inertia[k] > 0.0 {
             kinetic += 0.5 * p.angular_velocity[k].norm_squared() / p.inv_inertia[k];
@@ -85,17 +85,17 @@ pub fn measure(sim: &Simulation) -> Snapshot {
     }
     let mut contacts = Vec::new();
     let mut elastic = 0.0;
-    let mut wall_forces: Vec<(&'static str, f64)> = sim.domain.walls.iter().map(|w| (w.name, 0.0)).collect();
-    let contact = &sim.contact;
+    let mut wall_forces: Vec<(&'static str, f64)> = sim.domain().walls.iter().map(|w| (w.name, 0.0)).collect();
+    let contact = sim.contact();
     for i in 0..p.len() {
-        for (k, &j) in sim.neighbors.later_of(i).iter().enumerate() {
+        for (k, &j) in sim.neighbors().later_of(i).iter().enumerate() {
             let j = j as usize;
-            let high = sim.domain.separation(&p.position[i], &p.position[j], &lengths);
+            let high = sim.domain().separation(&p.position[i], &p.position[j], &lengths);
             let low = p.position_low[i] - p.position_low[j];
             let (overlap, _) = overlap::pair_overlap(&high, &low, p.radius[i] + p.radius[j]);
             let r_star = p.radius[i] * p.radius[j] / (p.radius[i] + p.radius[j]);
             let (mi, mj) = (p.material[i], p.material[j]);
-            let state = contact.pair_state(&sim.neighbors, i, k);
+            let state = contact.pair_state(sim.neighbors(), i, k);
             let Some(held) = contact.stored(table.modulus(mi, mj), &table.surface(mi, mj), r_star, overlap, state)
             else {
                 continue;
@@ -110,7 +110,7 @@ pub fn measure(sim: &Simulation) -> Snapshot {
                 force: held.normal_force,
             });
         }
-        for (w, wall) in sim.domain.walls.iter().enumerate() {
+        for (w, wall) in sim.domain().walls.iter().enumerate() {
             let overlap = overlap::wall_overlap(
                 wall.distance(&p.position[i]),
                 p.position_low[i][wall.axis] * wall.inward,
@@ -137,12 +137,12 @@ pub fn measure(sim: &Simulation) -> Snapshot {
     contacts.sort_by_key(|c| (c.a, c.b.map_or(u32::MAX, |b| b)));
     let max_overlap = contacts.iter().fold(0.0f64, |m, c| m.max(c.relative_overlap));
     Snapshot {
-        time: sim.time,
+        time: sim.time(),
         kinetic,
         potential,
         elastic,
-        dissipated: sim.dissipated,
-        contact_dissipated: sim.contact_dissipated,
+        dissipated: sim.dissipated(),
+        contact_dissipated: sim.contact_dissipated(),
         contacts,
         wall_forces,
         max_overlap,

@@ -208,7 +208,7 @@ fn check_command(path: PathBuf) -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    let f = &sim.figures;
+    let f = sim.figures();
     let end = case.file.run.end_time;
     let steps = end / f.step;
     println!("case `{}` is valid", case.name);
@@ -232,18 +232,18 @@ fn check_command(path: PathBuf) -> ExitCode {
         f.stable_step
     );
     println!("  time step              {:.4e} s: {}", f.step, f.step_reason);
-    println!("  contact model          {}", sim.contact.describe());
+    println!("  contact model          {}", sim.contact().describe());
     println!(
         "  expected cost          at most {:.3e} steps, {:.3e} particle-steps to t = {end} s \
          (auto steps are longer while no contact is near)",
         steps,
         steps * f.particles as f64
     );
-    match &sim.fluid {
+    match sim.fluid() {
         None => println!("  fluid                  at rest (decoupled: the paper's pure-Stokes model)"),
         Some(fluid) => {
             let g = &fluid.grid;
-            let d_max = 2.0 * sim.particles.radius.iter().fold(0.0f64, |m, &r| m.max(r));
+            let d_max = 2.0 * sim.particles().radius.iter().fold(0.0f64, |m, &r| m.max(r));
             println!(
                 "  fluid grid             {} x {} x {} cells of {:.3e} x {:.3e} x {:.3e} m ({:.2} largest diameters)",
                 g.cells[0],
@@ -281,7 +281,7 @@ fn check_command(path: PathBuf) -> ExitCode {
             }
         }
     }
-    if let Some(feed) = &sim.feed {
+    if let Some(feed) = sim.feed() {
         println!(
             "  feed                   {:.4e} m^3/s of solid at the starting inflow, entering at {:.4e} m/s, inserted \
              every {:.4e} s{}",

@@ -89,7 +89,7 @@ struct LayerOutput {
 
 impl LayerOutput {
     fn create(dir: &Path, case: &Case, sim: &Simulation, force: bool) -> Result<Option<LayerOutput>, OutputError> {
-        if sim.layer.is_none() {
+        if sim.layer().is_none() {
             return Ok(None);
         }
         let fields = if case.file.output.fields { Some(FieldsWriter::create(dir, case, sim, force)?) } else { None };
@@ -156,7 +156,7 @@ pub fn run(case: &Case, settings: &RunSettings) -> Result<RunReport, RunError> {
         if let Some(layer) = &mut layer {
             layer.record(&sim)?;
         }
-        sim.counters.output += t0.elapsed();
+        sim.book_output_time(t0.elapsed());
         progress.update(k, &sim, started.elapsed());
     }
     progress.finish();
@@ -165,9 +165,9 @@ pub fn run(case: &Case, settings: &RunSettings) -> Result<RunReport, RunError> {
     output::write_final_state(dir, &sim)?;
     output::write_summary(dir, &sim, &last, initial_energy, wall, &outcome, layer.as_ref())?;
     if outcome == Outcome::Interrupted {
-        return Err(RunError::Interrupted(sim.time));
+        return Err(RunError::Interrupted(sim.time()));
     }
-    Ok(RunReport { last, steps: sim.steps, wall, layer })
+    Ok(RunReport { last, steps: sim.steps(), wall, layer })
 }
 
 /// A progress bar on a terminal, a plain line per tenth of the run elsewhere.
@@ -191,8 +191,8 @@ impl Progress {
     }
 
     fn update(&self, k: u64, sim: &Simulation, wall: Duration) {
-        let rate = sim.steps as f64 / wall.as_secs_f64().max(1e-9);
-        let msg = format!("t = {:.4e} s  {:.3e} steps/s  dt = {:.2e} s", sim.time, rate, sim.current_step());
+        let rate = sim.steps() as f64 / wall.as_secs_f64().max(1e-9);
+        let msg = format!("t = {:.4e} s  {:.3e} steps/s  dt = {:.2e} s", sim.time(), rate, sim.current_step());
         if let Some(bar) = &self.bar {
             bar.set_position(k);
             bar.set_message(msg);

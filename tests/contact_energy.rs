@@ -72,7 +72,7 @@ fn kinetic(sim: &Simulation) -> f64 {
 #[test]
 fn no_oblique_impact_gains_energy_at_the_stable_step() {
     for nu in [0.25, -0.5, -0.9] {
-        let bound = simulation(&oblique_pair(nu, "")).figures.stable_step;
+        let bound = simulation(&oblique_pair(nu, "")).figures().stable_step;
         let mut sim = simulation(&oblique_pair(nu, &format!("time_step = {:e}", 0.99 * bound)));
         let before = kinetic(&sim);
         sim.advance_to(2.0e-4).expect("stable");

@@ -124,10 +124,10 @@ output_interval = 0.002
         cell = 3.0 * d
     );
     let mut sim = simulation(&text);
-    let dt = sim.fluid.as_ref().expect("coupled").settings.time_step;
+    let dt = sim.fluid().expect("coupled").settings.time_step;
     let total = |sim: &Simulation| {
-        let p = &sim.particles;
-        let fluid = sim.fluid.as_ref().expect("coupled");
+        let p = sim.particles();
+        let fluid = sim.fluid().expect("coupled");
         let particles: sedem::geometry::Vec3 = (0..p.len()).map(|k| p.velocity[k] * p.mass[k]).sum();
         let scale: f64 = (0..p.len()).map(|k| p.velocity[k].norm() * p.mass[k]).sum::<f64>() + fluid.momentum_scale();
         (particles + fluid.momentum() + fluid.momentum_in_transit(p), scale)
@@ -135,9 +135,9 @@ output_interval = 0.002
     let (start, _) = total(&sim);
     let mut worst = 0.0f64;
     let mut steps = 0;
-    while sim.time < 0.05 - 1e-12 {
-        sim.advance_to(sim.time + dt).expect("stable");
-        let fluid = sim.fluid.as_ref().expect("coupled");
+    while sim.time() < 0.05 - 1e-12 {
+        sim.advance_to(sim.time() + dt).expect("stable");
+        let fluid = sim.fluid().expect("coupled");
         let tolerance = fluid.settings.tolerance;
         assert!(
             fluid.last.relative_divergence <= tolerance,
@@ -279,7 +279,7 @@ fn constant_pressure_filtration_finds_the_constant_rate_flow() {
     let rate_case = format!("{}[filter]\nresistance = 1.0e8\n", coupling::bed_case(speed));
     let mut sim = simulation(&rate_case);
     sim.advance_to(0.01).expect("stable");
-    let fluid = sim.fluid.as_ref().expect("coupled");
+    let fluid = sim.fluid().expect("coupled");
     let pressure = fluid.inflow_pressure();
     let medium = fluid.medium_pressure_drop(2, 0);
     println!("constant rate {speed:e} m/s: inflow pressure {pressure:.4e} Pa, medium {medium:.4e} Pa");
@@ -287,9 +287,9 @@ fn constant_pressure_filtration_finds_the_constant_rate_flow() {
         rate_case.replace(&format!("inflow_velocity = {speed:e}"), &format!("inflow_pressure = {pressure:e}"));
     assert_ne!(pressure_case, rate_case);
     let mut sim = simulation(&pressure_case);
-    let start = sim.fluid.as_ref().expect("coupled").inflow_speed();
+    let start = sim.fluid().expect("coupled").inflow_speed();
     sim.advance_to(0.01).expect("stable");
-    let fluid = sim.fluid.as_ref().expect("coupled");
+    let fluid = sim.fluid().expect("coupled");
     let (q, held) = (fluid.inflow_speed(), fluid.inflow_pressure());
     let area = fluid.grid.cell_volume() / fluid.grid.spacing.z * (fluid.grid.cells[0] * fluid.grid.cells[1]) as f64;
     let filtrate = fluid.outflow_rate() / area;

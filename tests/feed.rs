@@ -75,10 +75,10 @@ fn feed_brings_its_solid_and_grows_the_cake() {
     // The initial load alone: settled on the medium by now, and the first
     // fed spheres (in at 0.95 mm, falling at 2 mm/s) have not reached it.
     let first = sim.measure_layer().expect("a filter case measures its layer").diagnostics;
-    let initial_mass = sim.particles.mass.iter().take(sim.initial_count).sum::<f64>();
+    let initial_mass = sim.particles().mass.iter().take(sim.initial_count()).sum::<f64>();
     sim.advance_to(0.7).expect("stable");
     let last = sim.measure_layer().expect("layer").diagnostics;
-    let feed = sim.feed.as_ref().expect("the case feeds");
+    let feed = sim.feed().expect("the case feeds");
     let owed = 0.05 * 5.0e-3 * 4.0e-4 * 4.0e-4 * 0.15;
     let d = 5.0e-5;
     println!(
@@ -87,9 +87,9 @@ fn feed_brings_its_solid_and_grows_the_cake() {
         feed.fed, feed.fed_volume, first.cake_height, first.cake_mass, last.cake_height, last.cake_mass
     );
     assert!((feed.fed_volume - owed).abs() <= volume(d), "fed {:.4e} m^3 of {owed:.4e}", feed.fed_volume);
-    assert_eq!(sim.particles.len(), sim.initial_count + feed.fed, "every fed sphere is in the box");
-    assert_eq!(sim.lost, 0);
-    let highest = sim.particles.position.iter().fold(0.0f64, |m, x| m.max(x.z));
+    assert_eq!(sim.particles().len(), sim.initial_count() + feed.fed, "every fed sphere is in the box");
+    assert_eq!(sim.lost(), 0);
+    let highest = sim.particles().position.iter().fold(0.0f64, |m, x| m.max(x.z));
     assert!(highest < last.cake_height + d, "a sphere at {highest:.3e} m has not landed on the cake");
     assert!((first.cake_mass - initial_mass).abs() < 1e-3 * initial_mass, "the initial load should have settled");
     let growth = (last.cake_height / first.cake_height) / (last.cake_mass / first.cake_mass);
@@ -108,7 +108,7 @@ fn a_full_slab_makes_the_feed_wait() {
     let case = Case::parse(&feed_case(false, 0.3, 1.0, 0.1), "feed").expect("valid case");
     let mut sim = Simulation::new(&case, RunOptions::default()).expect("valid start");
     sim.advance_to(0.1).expect("stable");
-    let feed = sim.feed.as_ref().expect("the case feeds");
+    let feed = sim.feed().expect("the case feeds");
     let owed = feed.owed_volume();
     println!("fed {:.4e} m^3 of {owed:.4e} owed", feed.fed_volume);
     assert!(feed.fed_volume < owed - volume(5.0e-5), "the slab should have filled");
@@ -128,9 +128,9 @@ fn the_feed_carries_the_contact_history() {
     let case = Case::parse(&text, "feed").expect("valid case");
     let mut sim = Simulation::new(&case, RunOptions::default()).expect("valid start");
     sim.advance_to(0.3).expect("stable");
-    let feed = sim.feed.as_ref().expect("the case feeds");
+    let feed = sim.feed().expect("the case feeds");
     assert!(feed.fed > 10, "only {} fed", feed.fed);
-    let carried = sim.contact.carry_history(&sim.neighbors, &sim.particles.id).expect("history");
+    let carried = sim.contact().carry_history(sim.neighbors(), &sim.particles().id).expect("history");
     let wound = carried.contacts().filter(|c| c.2.spring.norm() > 0.0).count();
     assert!(wound > 50, "{wound} contacts with a spring");
 }

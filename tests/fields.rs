@@ -112,7 +112,7 @@ fn netcdf_round_trip_is_exact_in_rust_and_in_xarray() {
         }
         let layer = sim.measure_layer().expect("the case measures a layer");
         writer.record(&sim, &layer).expect("append a slice");
-        let fluid = sim.fluid.as_ref().expect("coupled");
+        let fluid = sim.fluid().expect("coupled");
         let mut add = |name: &str, values: &[f64]| written.entry(name.into()).or_default().extend_from_slice(values);
         add("porosity", &layer.porosity);
         add("porosity_profile", &layer.profile.porosity);
@@ -124,7 +124,7 @@ fn netcdf_round_trip_is_exact_in_rust_and_in_xarray() {
             add(name, &[v]);
         }
         if k == 0 {
-            let grid = &sim.layer.as_ref().expect("layer").grid;
+            let grid = &sim.layer().expect("layer").grid;
             for (a, name) in ["x", "y", "z"].iter().enumerate() {
                 add(name, &grid.centres(a));
             }

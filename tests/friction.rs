@@ -60,13 +60,13 @@ output_interval = 0.01
 
 /// Centre (with its low-order part) of the only particle, m.
 fn centre(sim: &Simulation) -> Vec3 {
-    sim.particles.position[0] + sim.particles.position_low[0]
+    sim.particles().position[0] + sim.particles().position_low[0]
 }
 
 /// Steps to `time` (s), calling `observe` after every step.
 fn run_to(sim: &mut Simulation, time: f64, mut observe: impl FnMut(&Simulation)) {
-    while sim.time < time {
-        sim.step(time - sim.time).expect("stable");
+    while sim.time() < time {
+        sim.step(time - sim.time()).expect("stable");
         observe(sim);
     }
 }
@@ -89,16 +89,16 @@ fn sliding_sphere_comes_to_rolling_at_five_sevenths() {
     let mut rolling_from = None;
     run_to(&mut sim, 3.0 * expected_time, |sim| {
         let lever = centre(sim).z;
-        let slip = sim.particles.velocity[0].x - sim.particles.angular_velocity[0].y * lever;
+        let slip = sim.particles().velocity[0].x - sim.particles().angular_velocity[0].y * lever;
         if rolling_from.is_none() && slip <= 0.0 {
             let (t0, s0) = last;
-            rolling_from = Some(t0 + (sim.time - t0) * s0 / (s0 - slip));
+            rolling_from = Some(t0 + (sim.time() - t0) * s0 / (s0 - slip));
         }
-        last = (sim.time, slip);
+        last = (sim.time(), slip);
     });
     let t_star = rolling_from.expect("the sphere comes to roll");
-    let v = sim.particles.velocity[0].x;
-    let roll = sim.particles.angular_velocity[0].y * centre(&sim).z;
+    let v = sim.particles().velocity[0].x;
+    let roll = sim.particles().angular_velocity[0].y * centre(&sim).z;
     println!(
         "t* = {t_star:.6e} s (analytic {expected_time:.6e}); v = {v:.8e} (5/7 v0 = {:.8e}); omega r = {roll:.8e}",
         5.0 / 7.0 * v0
@@ -115,9 +115,9 @@ fn the_contact_counter_sums_every_step() {
     let text = on_floor([0.0, 0.0, -G], "friction = 0.3", "tangential = \"mindlin\"", [0.01, 0.0, 0.0], [0.0; 3]);
     let mut sim = simulation(&text);
     let mut entries = 0;
-    run_to(&mut sim, 1e-3, |sim| entries += sim.last_stats.touching as u64);
-    assert!(entries > sim.steps / 2, "the sphere touched the floor at {entries} of {} steps", sim.steps);
-    assert_eq!(sim.counters.contact_entries, entries);
+    run_to(&mut sim, 1e-3, |sim| entries += sim.last_stats().touching as u64);
+    assert!(entries > sim.steps() / 2, "the sphere touched the floor at {entries} of {} steps", sim.steps());
+    assert_eq!(sim.counters().contact_entries, entries);
 }
 
 /// Acceleration (m/s^2) along x and the final spin (rad/s) of a sphere
@@ -127,10 +127,10 @@ fn on_incline(angle: f64, material: &str, contact: &str) -> (f64, f64, Simulatio
     let mut sim = simulation(&on_floor(gravity, material, contact, [0.0; 3], [0.0; 3]));
     // Let the normal transient of the zero-overlap start die out (~1 ms).
     run_to(&mut sim, 0.005, |_| {});
-    let (t1, v1) = (sim.time, sim.particles.velocity[0].x);
+    let (t1, v1) = (sim.time(), sim.particles().velocity[0].x);
     run_to(&mut sim, 0.025, |_| {});
-    let a = (sim.particles.velocity[0].x - v1) / (sim.time - t1);
-    let spin = sim.particles.angular_velocity[0].y;
+    let a = (sim.particles().velocity[0].x - v1) / (sim.time() - t1);
+    let spin = sim.particles().angular_velocity[0].y;
     (a, spin, sim)
 }
 
@@ -147,9 +147,9 @@ fn free_sphere_on_an_incline_rolls_below_and_slips_above_the_slip_angle() {
         let (a, spin, sim) = on_incline(angle, "friction = 0.2", "tangential = \"mindlin\"");
         let (expected, expected_spin) = if factor < 1.0 {
             let a = 5.0 / 7.0 * G * angle.sin();
-            (a, a * sim.time / R)
+            (a, a * sim.time() / R)
         } else {
-            (G * (angle.sin() - mu * angle.cos()), 2.5 * mu * G * angle.cos() / R * sim.time)
+            (G * (angle.sin() - mu * angle.cos()), 2.5 * mu * G * angle.cos() / R * sim.time())
         };
         println!(
             "theta = {factor} x slip angle: a = {a:.6e} (analytic {expected:.6e}), spin {spin:.5e} ({expected_spin:.5e})"
@@ -173,7 +173,7 @@ fn locked_sphere_on_an_incline_sticks_below_and_slides_above_atan_mu() {
     let settled = centre(&sim);
     run_to(&mut sim, 0.05, |_| {});
     let crept = (centre(&sim) - settled).norm();
-    let speed = sim.particles.velocity[0].norm();
+    let speed = sim.particles().velocity[0].norm();
     println!("below: crept {crept:.3e} m, speed {speed:.3e} m/s");
     assert!(crept < 1e-3 * R && speed < 1e-6, "crept {crept:.3e} m, speed {speed:.3e} m/s");
     let angle = 1.1 * mu.atan();
@@ -196,17 +196,17 @@ fn rolling_stop(law: &str) -> (f64, f64) {
     let mut stop = None;
     let mut time_stopped = 0.0;
     run_to(&mut sim, 0.3, |sim| {
-        let (x, v) = (centre(sim).x, sim.particles.velocity[0].x);
+        let (x, v) = (centre(sim).x, sim.particles().velocity[0].x);
         if stop.is_none() && v <= 0.0 {
             let (x1, v1) = last;
             stop = Some(x1 + (x - x1) * v1 / (v1 - v));
-            time_stopped = sim.time;
+            time_stopped = sim.time();
         }
         last = (x, v);
     });
     let stop = stop.expect("the sphere stops") - x0;
-    assert!(sim.time > time_stopped + 0.05);
-    (stop, sim.particles.velocity[0].norm())
+    assert!(sim.time() > time_stopped + 0.05);
+    (stop, sim.particles().velocity[0].norm())
 }
 
 /// Constant-torque rolling resistance M = mu_r r |F_n| decelerates a sphere
@@ -267,13 +267,13 @@ fn holds(law: &str, load: f64) -> bool {
     let mut sim = simulation(&adhesive_on_floor(law, work, r, viscosity, -9.81));
     run_to(&mut sim, 2e-3, |_| {});
     assert!(
-        sim.last_stats.touching == 1,
+        sim.last_stats().touching == 1,
         "the sphere must first settle on the floor: {:?} z {:e}",
-        sim.last_stats,
+        sim.last_stats(),
         centre(&sim).z - r
     );
-    let mass = sim.particles.mass[0];
-    sim.body.gravity[0] = Vec3::new(0.0, 0.0, load / mass);
+    let mass = sim.particles().mass[0];
+    sim.set_effective_gravity(0, Vec3::new(0.0, 0.0, load / mass));
     run_to(&mut sim, 8e-3, |_| {});
     centre(&sim).z < r + 1e-6
 }
@@ -342,11 +342,11 @@ steps_per_collision = 200
         let meet = gap / (2.0 * v);
         let after = meet + 40.0 * (d / critical);
         run_to(&mut sim, after, |_| {});
-        let p = &sim.particles;
+        let p = sim.particles();
         let distance = (p.position[0] + p.position_low[0] - p.position[1] - p.position_low[1]).norm();
         // Separated pairs leave at sqrt(v^2 - v_c^2) >= 0.1 v_c: 4 d apart by now.
         let together = distance < 1.5 * d;
-        println!("impact at {factor} v_c: centres {distance:.6e} m apart at t = {:.3e} s", sim.time);
+        println!("impact at {factor} v_c: centres {distance:.6e} m apart at t = {:.3e} s", sim.time());
         assert_eq!(together, sticks, "at {factor} v_c the spheres {}", if together { "stick" } else { "separate" });
     }
 }
@@ -354,7 +354,7 @@ steps_per_collision = 200
 /// Angular momentum (kg m^2/s) of all particles about `origin` (m):
 /// sum m (x - origin) x v + I omega.
 fn angular_momentum(sim: &Simulation, origin: Vec3) -> Vec3 {
-    let p = &sim.particles;
+    let p = sim.particles();
     (0..p.len())
         .map(|k| {
             let x = p.position[k] + p.position_low[k] - origin;
@@ -418,16 +418,16 @@ end_time = 1.0
 output_interval = 0.01
 "#;
     let mut sim = simulation(text);
-    let p = &sim.particles;
+    let p = sim.particles();
     let total: f64 = p.mass.iter().sum();
     let centre_of_mass = (0..p.len()).map(|k| (p.position[k] + p.position_low[k]) * p.mass[k]).sum::<Vec3>() / total;
     let before = angular_momentum(&sim, centre_of_mass);
     let mut touched = false;
-    run_to(&mut sim, 4e-4, |sim| touched |= sim.last_stats.touching > 0);
+    run_to(&mut sim, 4e-4, |sim| touched |= sim.last_stats().touching > 0);
     assert!(touched, "the spheres must meet");
     let after = angular_momentum(&sim, centre_of_mass);
     let error = (after - before).norm() / before.norm();
-    let spun: f64 = sim.particles.angular_velocity.iter().map(|w| w.norm()).sum();
+    let spun: f64 = sim.particles().angular_velocity.iter().map(|w| w.norm()).sum();
     println!("|L| = {:.6e}, change {error:.3e} relative; spins now {spun:.4e} rad/s in all", before.norm());
     assert!(error < 1e-10, "angular momentum changed by {error:.3e}");
 }
@@ -474,19 +474,16 @@ output_interval = 0.01
 "#;
     let mut sim = simulation(text);
     sim.advance_to(0.05).expect("stable");
-    let n = sim.particles.len();
+    let n = sim.particles().len();
     let contacts = |sim: &Simulation| {
-        let carried = sim.contact.carry_history(&sim.neighbors, &sim.particles.id).expect("history is kept");
+        let carried = sim.contact().carry_history(sim.neighbors(), &sim.particles().id).expect("history is kept");
         carried.contacts().collect::<Vec<_>>()
     };
     let before = contacts(&sim);
-    let order_before = sim.particles.id.clone();
+    let order_before = sim.particles().id.clone();
     // A rebuild as the step does it, with the slots reversed first.
-    let carried = sim.contact.carry_history(&sim.neighbors, &sim.particles.id).expect("history is kept");
-    sim.particles.permute(&(0..n as u32).rev().collect::<Vec<_>>());
-    sim.neighbors.build(&mut sim.particles, &sim.domain, false);
-    sim.contact.restore_history(carried, &sim.neighbors, &sim.particles.id, n);
-    assert_ne!(order_before, sim.particles.id, "the rebuild must reorder the slots");
+    sim.rearrange(|p| p.permute(&(0..n as u32).rev().collect::<Vec<_>>()));
+    assert_ne!(order_before, sim.particles().id, "the rebuild must reorder the slots");
     let after = contacts(&sim);
     let loaded = before.iter().filter(|c| c.2.spring != Vec3::zeros() && c.2.rolling != Vec3::zeros()).count();
     println!("{} pair contacts carried, {loaded} with both springs loaded", before.len());
@@ -525,9 +522,9 @@ output_interval = 1.0e-3
     let r: f64 = 5.0e-5;
     let tau = 2500.0 * 4.0 / 3.0 * std::f64::consts::PI * r.powi(3) / (6.0 * std::f64::consts::PI * 1.0e-3 * r);
     run_to(&mut sim, 2e-3, |_| {});
-    let expected = Vec3::new(30.0, -40.0, 120.0) * (-sim.time / (0.3 * tau)).exp();
-    let error = (sim.particles.angular_velocity[0] - expected).norm() / expected.norm();
-    println!("spin after {:.3e} s ({:.1} tau_r): relative error {error:.3e}", sim.time, sim.time / (0.3 * tau));
+    let expected = Vec3::new(30.0, -40.0, 120.0) * (-sim.time() / (0.3 * tau)).exp();
+    let error = (sim.particles().angular_velocity[0] - expected).norm() / expected.norm();
+    println!("spin after {:.3e} s ({:.1} tau_r): relative error {error:.3e}", sim.time(), sim.time() / (0.3 * tau));
     assert!(error < 1e-12, "spin off by {error:.3e}");
 }
 
@@ -581,20 +578,20 @@ fn adhesive_sphere_sticks_at_the_largest_accepted_fixed_step() {
     let r = 5e-6;
     for law in ["dmt", "jkr"] {
         let mut auto = strongly_adhesive_landing(law, None).expect("valid start");
-        let (hertz, adhesive) = (auto.figures.collision_time, auto.figures.adhesive_collision_time);
+        let (hertz, adhesive) = (auto.figures().collision_time, auto.figures().adhesive_collision_time);
         assert!(adhesive < 0.5 * hertz, "{law}: adhesive collision {adhesive:.3e} s, Hertz {hertz:.3e} s");
-        assert!((auto.figures.stable_step / (adhesive / 4.0) - 1.0).abs() < 1e-12);
+        assert!((auto.figures().stable_step / (adhesive / 4.0) - 1.0).abs() < 1e-12);
         let refused =
             strongly_adhesive_landing(law, Some(0.99 * hertz / 4.0)).err().expect("the Hertz bound is refused");
         assert_eq!(refused.key, "run.time_step", "{law}: {refused}");
         let mut fixed =
-            strongly_adhesive_landing(law, Some(0.99 * auto.figures.stable_step)).expect("the bound is accepted");
+            strongly_adhesive_landing(law, Some(0.99 * auto.figures().stable_step)).expect("the bound is accepted");
         let mut rest = Vec::new();
         for sim in [&mut auto, &mut fixed] {
             sim.advance_to(2.0e-3).expect("stable");
-            let (overlap, speed) = (r - centre(sim).z, sim.particles.velocity[0].norm());
+            let (overlap, speed) = (r - centre(sim).z, sim.particles().velocity[0].norm());
             println!("{law}: step {:.3e} s: overlap {overlap:.6e} m, speed {speed:.3e} m/s", sim.current_step());
-            assert!(sim.last_stats.touching == 1 && speed < 1e-9, "{law}: the sphere does not stick");
+            assert!(sim.last_stats().touching == 1 && speed < 1e-9, "{law}: the sphere does not stick");
             rest.push(overlap);
         }
         assert!((rest[1] / rest[0] - 1.0).abs() < 1e-9, "{law}: rest overlaps {rest:?}");

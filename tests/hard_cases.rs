@@ -11,12 +11,12 @@ use sedem::simulation::{RunOptions, Simulation};
 fn run_stably(text: &str) -> (f64, Simulation) {
     let case = Case::parse(text, "hard").expect("valid case");
     let mut sim = Simulation::new(&case, RunOptions::default()).expect("valid start");
-    let n = sim.particles.len();
+    let n = sim.particles().len();
     let e0 = diagnostics::measure(&sim).mechanical();
     let (end, interval) = (case.file.run.end_time, case.file.run.output_interval);
     let mut max_overlap = 0.0f64;
     let mut k = 1;
-    while sim.time < end * (1.0 - 1e-12) {
+    while sim.time() < end * (1.0 - 1e-12) {
         sim.advance_to((k as f64 * interval).min(end)).unwrap_or_else(|e| panic!("{e}"));
         max_overlap = max_overlap.max(diagnostics::measure(&sim).max_overlap);
         k += 1;
@@ -26,14 +26,14 @@ fn run_stably(text: &str) -> (f64, Simulation) {
     println!(
         "{} particles, {} steps (smallest {:.3e} s): max overlap {:.3e} d, energy balance {:.3e} J of {:.3e} J",
         n,
-        sim.steps,
+        sim.steps(),
         sim.smallest_step(),
         max_overlap,
         balance,
         e0.abs()
     );
-    assert_eq!(sim.particles.len(), n, "particles lost");
-    assert!(sim.particles.position.iter().all(|x| x.iter().all(|c| c.is_finite())));
+    assert_eq!(sim.particles().len(), n, "particles lost");
+    assert!(sim.particles().position.iter().all(|x| x.iter().all(|c| c.is_finite())));
     (max_overlap, sim)
 }
 
@@ -186,11 +186,11 @@ end_time = 0.03
 output_interval = 1.0e-3
 "#;
     let case = Case::parse(text, "hard").expect("valid case");
-    let bound = Simulation::new(&case, RunOptions::default()).expect("valid start").figures.stable_step;
+    let bound = Simulation::new(&case, RunOptions::default()).expect("valid start").figures().stable_step;
     let at_bound = format!("{text}time_step = {:e}\n", 0.99 * bound);
     let (max_overlap, sim) = run_stably(&at_bound);
     assert!(max_overlap < 0.01);
-    let top = sim.particles.position.iter().map(|x| x.z).fold(f64::NEG_INFINITY, f64::max);
+    let top = sim.particles().position.iter().map(|x| x.z).fold(f64::NEG_INFINITY, f64::max);
     assert!(top < 3.0e-4, "the struck sphere left the bed: z = {top:e} m");
 }
 
@@ -200,28 +200,28 @@ output_interval = 1.0e-3
 fn run_coupled_stably(text: &str, speed_bound: f64) -> Simulation {
     let case = Case::parse(text, "hard").expect("valid case");
     let mut sim = Simulation::new(&case, RunOptions { parallel: true, ..Default::default() }).expect("valid start");
-    let n = sim.particles.len();
+    let n = sim.particles().len();
     let end = case.file.run.end_time;
-    let dt = sim.fluid.as_ref().expect("coupled").settings.time_step;
+    let dt = sim.fluid().expect("coupled").settings.time_step;
     let (mut fastest, mut fluid_fastest, mut worst_divergence) = (0.0f64, 0.0f64, 0.0f64);
-    while sim.time < end * (1.0 - 1e-12) {
-        sim.advance_to((sim.time + dt).min(end)).unwrap_or_else(|e| panic!("{e}"));
-        let fluid = sim.fluid.as_ref().expect("coupled");
-        fastest = fastest.max(sim.particles.speed.iter().fold(0.0f64, |m, &s| m.max(s)));
+    while sim.time() < end * (1.0 - 1e-12) {
+        sim.advance_to((sim.time() + dt).min(end)).unwrap_or_else(|e| panic!("{e}"));
+        let fluid = sim.fluid().expect("coupled");
+        fastest = fastest.max(sim.particles().speed.iter().fold(0.0f64, |m, &s| m.max(s)));
         fluid_fastest = fluid_fastest.max(fluid.max_speed());
         worst_divergence = worst_divergence.max(fluid.last.relative_divergence);
         assert!(fastest < speed_bound && fluid_fastest < speed_bound, "speeds {fastest:e}, {fluid_fastest:e} m/s");
         assert!(fluid.last.relative_divergence <= fluid.settings.tolerance, "divergence {worst_divergence:e}");
     }
-    let fluid = sim.fluid.as_ref().expect("coupled");
+    let fluid = sim.fluid().expect("coupled");
     println!(
         "{n} particles, {} fluid steps of {dt:.3e} s, {} DEM steps: fastest particle {fastest:.3e} m/s, fluid \
          {fluid_fastest:.3e} m/s, worst continuity residual {worst_divergence:.3e}, max overlap {:.3e} d",
         fluid.steps,
-        sim.steps,
+        sim.steps(),
         diagnostics::measure(&sim).max_overlap
     );
-    assert_eq!(sim.particles.len(), n, "particles lost");
+    assert_eq!(sim.particles().len(), n, "particles lost");
     sim
 }
 
@@ -283,7 +283,7 @@ fn flow_through_a_packed_bed_at_porosity_036_is_stable() {
     )
     .replace("[[material]]\nname = \"glass\"", "[[material]]\nname = \"fixed\"\ndensity = 2500.0\nmodulus = 1.0e7\nfixed = true\n\n[[material]]\nname = \"glass\"");
     let sim = run_coupled_stably(&text, 1.0);
-    let fluid = sim.fluid.as_ref().expect("coupled");
+    let fluid = sim.fluid().expect("coupled");
     let eps_min = fluid.porosity.iter().fold(1.0f64, |m, &e| m.min(e));
     println!("smallest cell porosity {eps_min:.3}");
     assert!(eps_min < 0.45, "the bed should be dense: porosity {eps_min}");
@@ -323,7 +323,7 @@ fn cells_of_one_and_a_half_diameters_are_warned_and_stable() {
     );
     let text = coupled_box(side, 24.0 * d, &layout, &format!("cell_size = {:e}", 1.5 * d), 0.05, 0.005);
     let sim = run_coupled_stably(&text, 1e-2);
-    let warnings = &sim.fluid.as_ref().expect("coupled").warnings;
+    let warnings = &sim.fluid().expect("coupled").warnings;
     assert!(warnings.iter().any(|w| w.contains("under 2")), "no warning about small cells: {warnings:?}");
 }
 
@@ -393,18 +393,18 @@ output_interval = 0.05
     let v_t = 1500.0 * 9.81 * d * d / (18.0 * 1.0e-3);
     let case = Case::parse(&text, "bed").expect("valid case");
     let mut sim = Simulation::new(&case, RunOptions { parallel: true, ..Default::default() }).expect("valid start");
-    let dt = sim.fluid.as_ref().expect("coupled").settings.time_step;
+    let dt = sim.fluid().expect("coupled").settings.time_step;
     let (mut fluid_late, mut particles_late) = (0.0f64, 0.0f64);
-    while sim.time < 0.3 - 1e-9 {
-        sim.advance_to((sim.time + dt).min(0.3)).unwrap_or_else(|e| panic!("{e}"));
-        let fluid = sim.fluid.as_ref().expect("coupled");
+    while sim.time() < 0.3 - 1e-9 {
+        sim.advance_to((sim.time() + dt).min(0.3)).unwrap_or_else(|e| panic!("{e}"));
+        let fluid = sim.fluid().expect("coupled");
         assert!(fluid.last.relative_divergence <= fluid.settings.tolerance);
-        if sim.time > 0.15 {
+        if sim.time() > 0.15 {
             fluid_late = fluid_late.max(fluid.max_speed());
-            particles_late = particles_late.max(sim.particles.velocity.iter().fold(0.0f64, |m, v| m.max(v.norm())));
+            particles_late = particles_late.max(sim.particles().velocity.iter().fold(0.0f64, |m, v| m.max(v.norm())));
         }
     }
-    let eps_min = sim.fluid.as_ref().expect("coupled").porosity.iter().fold(1.0f64, |m, &e| m.min(e));
+    let eps_min = sim.fluid().expect("coupled").porosity.iter().fold(1.0f64, |m, &e| m.min(e));
     println!(
         "collapsing bed: smallest cell porosity {eps_min:.3}; over 0.15-0.3 s fluid {:.2e} v_t, particles {:.2e} v_t",
         fluid_late / v_t,

@@ -66,7 +66,7 @@ output_interval = 0.01
 /// The touching contacts as (lower id, higher id, state seen from the
 /// lower id), ordered by the ids.
 fn carried(sim: &Simulation) -> Vec<(u32, u32, ContactState)> {
-    let carried = sim.contact.carry_history(&sim.neighbors, &sim.particles.id).expect("the case has history laws");
+    let carried = sim.contact().carry_history(sim.neighbors(), &sim.particles().id).expect("the case has history laws");
     carried.contacts().collect()
 }
 
@@ -101,14 +101,13 @@ fn removing_a_sphere_keeps_its_neighbours_springs() {
     let mut sim = stuck_column();
     // The first slot: removing it shifts every later slot.
     let slot = 0;
-    let removed = sim.particles.id[slot];
-    let last = sim.particles.len() - 1;
+    let removed = sim.particles().id[slot];
+    let last = sim.particles().len() - 1;
     let before: Vec<_> = carried(&sim).iter().filter(|c| c.0 != removed && c.1 != removed).map(bits).collect();
     assert!(!before.is_empty());
-    sim.particles.position[slot].z = -D;
-    sim.rebuild_neighbors();
-    assert_eq!(sim.lost, 1);
-    assert!(!sim.particles.id.contains(&removed));
+    sim.rearrange(|p| p.position[slot].z = -D);
+    assert_eq!(sim.lost(), 1);
+    assert!(!sim.particles().id.contains(&removed));
     let after: Vec<_> = carried(&sim).iter().map(bits).collect();
     assert_eq!(after, before, "sphere {removed} removed from slot {slot} of {}", last + 1);
 }
@@ -120,14 +119,14 @@ fn removing_a_sphere_keeps_its_neighbours_springs() {
 fn spheres_leaving_in_contact_through_an_open_face() {
     let mut sim = stuck_column();
     let mut left_in_contact = 0;
-    while !sim.particles.is_empty() && sim.time < 0.1 {
+    while !sim.particles().is_empty() && sim.time() < 0.1 {
         let touching_before = carried(&sim);
-        let ids_before = sim.particles.id.clone();
+        let ids_before = sim.particles().id.clone();
         sim.step(1.0).expect("stable");
-        for id in ids_before.iter().filter(|id| !sim.particles.id.contains(id)) {
+        for id in ids_before.iter().filter(|id| !sim.particles().id.contains(id)) {
             left_in_contact += usize::from(touching_before.iter().any(|c| c.0 == *id || c.1 == *id));
         }
     }
-    assert_eq!(sim.lost, 5, "every sphere should have left by t = {} s", sim.time);
+    assert_eq!(sim.lost(), 5, "every sphere should have left by t = {} s", sim.time());
     assert!(left_in_contact >= 3, "only {left_in_contact} spheres left while in contact");
 }

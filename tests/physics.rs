@@ -81,14 +81,14 @@ fn free_fall_matches_the_exact_stokes_solution() {
     let mut sim = simulation(SINGLE);
     sim.advance_to(0.1).unwrap();
     let phys = ColumnPhysics::paper();
-    let t = sim.time;
+    let t = sim.time();
     let fallen = phys.terminal * (t - phys.tau * (1.0 - (-t / phys.tau).exp()));
-    let z = sim.particles.position[0].z + sim.particles.position_low[0].z;
+    let z = sim.particles().position[0].z + sim.particles().position_low[0].z;
     let error = ((4.5e-3 - z) / fallen - 1.0).abs();
     assert!(error < 1e-9, "relative error {error:.3e}");
     // A contact-resolving step (t_c / 40 ~ 1.3e-8 s) would need ~7e6 steps;
     // free flight is limited only by the neighbour skin.
-    assert!(sim.steps < 10_000, "free flight took {} steps", sim.steps);
+    assert!(sim.steps() < 10_000, "free flight took {} steps", sim.steps());
 }
 
 /// A weightless, drag-free impact in a 1 mm box: `restitution` for the
@@ -134,22 +134,22 @@ fn head_on_elastic_impact_has_unit_restitution_and_hertz_duration() {
     let mut sim = simulation(&text);
     let mut touching = false;
     let (mut start, mut end) = (f64::NAN, f64::NAN);
-    while sim.time < 0.1 && end.is_nan() {
+    while sim.time() < 0.1 && end.is_nan() {
         sim.step(f64::INFINITY).unwrap();
-        let now = sim.last_stats.touching > 0;
+        let now = sim.last_stats().touching > 0;
         if now && !touching {
-            start = sim.particles.first_contact.iter().cloned().fold(f64::NAN, f64::max);
+            start = sim.particles().first_contact.iter().cloned().fold(f64::NAN, f64::max);
         }
         if touching && !now {
             // Back off to the moment of separation along the exact flight.
-            let p = &sim.particles;
+            let p = sim.particles();
             let gap = (p.position[1] - p.position[0]).norm() - 1e-4;
             let speed = (p.velocity[1] - p.velocity[0]).norm();
-            end = sim.time - gap / speed;
+            end = sim.time() - gap / speed;
         }
         touching = now;
     }
-    let p = &sim.particles;
+    let p = sim.particles();
     let restitution = (p.velocity[1] - p.velocity[0]).norm() / 0.02;
     assert!((restitution - 1.0).abs() < 1e-6, "restitution {restitution}");
     let m = p.mass[0];
@@ -167,10 +167,10 @@ fn damped_impact_meets_the_requested_restitution_at_any_speed() {
     for speed in [0.01, 0.1] {
         let text = impact_case(0.6, "[[5.0e-4, 5.0e-4, 2.0e-4]]", &format!("[[0.0, 0.0, -{speed}]]"));
         let mut sim = simulation(&text);
-        while sim.particles.velocity[0].z < 0.0 || sim.last_stats.touching > 0 {
+        while sim.particles().velocity[0].z < 0.0 || sim.last_stats().touching > 0 {
             sim.step(f64::INFINITY).unwrap();
         }
-        let e = sim.particles.velocity[0].z / speed;
+        let e = sim.particles().velocity[0].z / speed;
         assert!((e / 0.6 - 1.0).abs() < 0.01, "speed {speed}: restitution {e}");
     }
 }
@@ -213,7 +213,7 @@ output_interval = 0.01
         "at rest from {rest} s, kinetic {:e} J, floor {floor:e} N, weight {:e} N, rel {error:e}, max overlap {:e}",
         snap.kinetic, snap.weight, snap.max_overlap
     );
-    assert_eq!(sim.particles.len(), 1000, "particles lost");
+    assert_eq!(sim.particles().len(), 1000, "particles lost");
     assert!(error < 1e-6, "floor reaction off weight by {error:.3e}");
     assert!(snap.max_overlap < 0.01, "max overlap {:.3e} of d", snap.max_overlap);
 }
@@ -254,13 +254,13 @@ time_step = 1.0e-6
     let mut deferred = simulation(&text);
     deferred.advance_to(0.01).expect("stable");
     let mut stepped = simulation(&text);
-    while stepped.steps < deferred.steps {
+    while stepped.steps() < deferred.steps() {
         stepped.step(f64::INFINITY).expect("stable");
     }
     let contacts = diagnostics::measure(&deferred).max_overlap;
-    println!("{} steps, largest overlap {contacts:.3e} d", deferred.steps);
+    println!("{} steps, largest overlap {contacts:.3e} d", deferred.steps());
     assert!(contacts > 0.0, "the lattice should have landed");
-    let (a, b) = (&deferred.particles, &stepped.particles);
+    let (a, b) = (deferred.particles(), stepped.particles());
     assert_eq!(a.position, b.position);
     assert_eq!(a.velocity, b.velocity);
     assert_eq!(a.angular_velocity, b.angular_velocity);

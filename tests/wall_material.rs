@@ -48,8 +48,8 @@ output_interval = 0.01
     let snap = diagnostics::measure(&sim);
     let floor = snap.contacts.iter().find(|c| c.b.is_none() && c.wall == "z_min").expect("a floor contact");
     assert_eq!(snap.contacts.len(), 1, "only the floor touches");
-    println!("{wall:?}: at rest from {rest} s after {} steps, floor overlap {:e} m", sim.steps, floor.overlap);
-    let table = &sim.contact.table;
+    println!("{wall:?}: at rest from {rest} s after {} steps, floor overlap {:e} m", sim.steps(), floor.overlap);
+    let table = &sim.contact().table;
     // The step bound follows the wall modulus (it is the stiffest pair here).
     assert_eq!(table.max_modulus(), table.wall_modulus(0).max(MODULUS));
     (floor.overlap, table.wall_modulus(0))

@@ -45,7 +45,7 @@ impl FieldsWriter {
     pub fn create(dir: &Path, case: &Case, sim: &Simulation, force: bool) -> Result<FieldsWriter, OutputError> {
         let path = dir.join(FIELDS_FILE);
         let fail = |e: netcdf::Error| OutputError { path: path.clone(), message: format!("cannot write NetCDF: {e}") };
-        let Some(spec) = &sim.layer else {
+        let Some(spec) = sim.layer() else {
             return Err(OutputError { path, message: "the case measures no layer (no grid)".into() });
         };
         if force && path.exists() {
@@ -63,7 +63,7 @@ impl FieldsWriter {
                 format!("cannot create the NetCDF file: {e}")
             },
         })?;
-        let coupled = sim.fluid.is_some();
+        let coupled = sim.fluid().is_some();
         define(&mut file, case, sim, &spec.grid, coupled, spec.settings.resolution).map_err(fail)?;
         file.sync().map_err(fail)?;
         Ok(FieldsWriter { file, path, slices: 0, coupled })
@@ -86,7 +86,7 @@ impl FieldsWriter {
         let write = |file: &mut netcdf::FileMut| -> Result<(), netcdf::Error> {
             put(file, "porosity", &layer.porosity, (t, .., .., ..))?;
             put(file, "porosity_profile", &layer.profile.porosity, (t, ..))?;
-            if let (true, Some(fluid)) = (self.coupled, &sim.fluid) {
+            if let (true, Some(fluid)) = (self.coupled, sim.fluid()) {
                 for (a, (name, _, _)) in FLUID_FIELDS[..3].iter().enumerate() {
                     put(file, name, &fluid.cell_velocity(a), (t, .., .., ..))?;
                 }
@@ -129,7 +129,7 @@ fn define(
     resolution: f64,
 ) -> Result<(), netcdf::Error> {
     let [nx, ny, nz] = grid.cells;
-    let profile = crate::layer::Profile::measure(&sim.particles, &sim.domain, resolution);
+    let profile = crate::layer::Profile::measure(sim.particles(), sim.domain(), resolution);
     file.add_unlimited_dimension("time")?;
     file.add_dimension("z", nz)?;
     file.add_dimension("y", ny)?;
@@ -184,7 +184,7 @@ fn define(
         "coupling",
         if coupled { "two-way (coarse fluid grid)" } else { "decoupled (fluid at rest, pure Stokes drag)" },
     )?;
-    file.add_attribute("particles", sim.particles.len() as u64)?;
+    file.add_attribute("particles", sim.particles().len() as u64)?;
     file.add_attribute("viscosity_Pa_s", case.file.fluid.viscosity)?;
     file.add_attribute("cell_size_m", grid.spacing.as_slice().to_vec())?;
     file.add_attribute("profile_resolution_m", profile.thickness)?;

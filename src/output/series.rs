@@ -67,9 +67,9 @@ impl SeriesWriter {
             self.series.out,
             "{:.12e},{},{:.6e},{},{},{:.12e},{:.12e},{:.12e},{:.12e},{:.12e},{:.6e},{:.12e},{:.12e},{:.12e}",
             snap.time,
-            sim.steps,
+            sim.steps(),
             sim.current_step(),
-            sim.particles.len(),
+            sim.particles().len(),
             snap.contacts.len(),
             snap.kinetic,
             snap.potential,
@@ -84,7 +84,7 @@ impl SeriesWriter {
         .map_err(|e| io_error(&path, e))?;
         self.series.flush()?;
         if let Some(csv) = &mut self.positions {
-            let p = &sim.particles;
+            let p = sim.particles();
             let mut order: Vec<usize> = (0..p.len()).collect();
             order.sort_by_key(|&k| p.id[k]);
             for k in order {
@@ -141,7 +141,7 @@ impl LayerSeries {
 pub fn write_final_state(dir: &Path, sim: &Simulation) -> Result<(), OutputError> {
     let mut csv =
         Csv::create(dir, "final_state.csv", "id,material,radius_m,x_m,y_m,z_m,vx_m_s,vy_m_s,vz_m_s,first_contact_s")?;
-    let p = &sim.particles;
+    let p = sim.particles();
     let mut order: Vec<usize> = (0..p.len()).collect();
     order.sort_by_key(|&k| p.id[k]);
     for k in order {

@@ -80,35 +80,35 @@ pub fn write_summary(
             .collect();
         serde_json::Value::Object(map)
     });
-    let c = &sim.counters;
+    let c = sim.counters();
     let secs = wall.as_secs_f64();
-    let stage = |d: Duration| c.scaled(d, sim.steps).as_secs_f64();
+    let stage = |d: Duration| c.scaled(d, sim.steps()).as_secs_f64();
     let value = json!({
-        "case": sim.name,
+        "case": sim.name(),
         "sedem_version": env!("CARGO_PKG_VERSION"),
         "status": status,
         "failure": failure,
-        "simulated_time_s": sim.time,
+        "simulated_time_s": sim.time(),
         "wall_time_s": secs,
-        "steps": sim.steps,
-        "steps_per_s": sim.steps as f64 / secs.max(1e-9),
-        "particle_steps_per_s": sim.steps as f64 * sim.particles.len() as f64 / secs.max(1e-9),
-        "particles": sim.particles.len(),
-        "particles_lost": sim.lost,
-        "feed": sim.feed.as_ref().map(|f| json!({
+        "steps": sim.steps(),
+        "steps_per_s": sim.steps() as f64 / secs.max(1e-9),
+        "particle_steps_per_s": sim.steps() as f64 * sim.particles().len() as f64 / secs.max(1e-9),
+        "particles": sim.particles().len(),
+        "particles_lost": sim.lost(),
+        "feed": sim.feed().map(|f| json!({
             "particles_fed": f.fed,
             "fed_volume_m3": f.fed_volume,
             "owed_volume_m3": f.owed_volume(),
         })),
         "smallest_step_s": sim.smallest_step(),
         "at_rest_since_s": sim.at_rest_since(),
-        "mean_step_s": sim.time / sim.steps.max(1) as f64,
-        "step_rule": sim.figures.step_reason,
-        "contact_model": sim.contact.describe(),
-        "neighbor_list_builds": sim.neighbors.builds,
+        "mean_step_s": sim.time() / sim.steps().max(1) as f64,
+        "step_rule": sim.figures().step_reason,
+        "contact_model": sim.contact().describe(),
+        "neighbor_list_builds": sim.neighbors().builds,
         "max_overlap_over_d": last.max_overlap,
         "contacts": last.contacts.len(),
-        "mean_contact_entries_per_step": c.contact_entries as f64 / sim.steps.max(1) as f64,
+        "mean_contact_entries_per_step": c.contact_entries as f64 / sim.steps().max(1) as f64,
         "energy_J": {
             "initial_mechanical": initial_energy,
             "final_mechanical": last.mechanical(),
@@ -127,7 +127,7 @@ pub fn write_summary(
             "output": c.output.as_secs_f64(),
             "fluid_coupling": c.fluid_coupling.as_secs_f64(),
         },
-        "fluid": sim.fluid.as_ref().map(fluid_summary),
+        "fluid": sim.fluid().map(fluid_summary),
         "layer": layer,
     });
     let path = dir.join("summary.json");

@@ -148,12 +148,12 @@ pub fn run_column(dt: Option<f64>) -> Result<ColumnRun, VerifyError> {
         });
     }
     let max_overlap_error = checks.iter().fold(0.0f64, |m, c| m.max(c.relative_error()));
-    let slots = sim.particles.slots_by_id(sim.initial_count);
+    let slots = sim.particles().slots_by_id(sim.initial_count());
     for (k, slot) in slots.iter().enumerate().take(10) {
         // Particle k starts at 0.1 + 0.2 k mm and touches the stack below
         // (at rest, perfectly inelastic) when its centre is at 0.05 + 0.1 k mm.
         let fall = 0.05e-3 + 0.1e-3 * k as f64;
-        let landed = slot.map_or(f64::NAN, |s| sim.particles.first_contact[s]);
+        let landed = slot.map_or(f64::NAN, |s| sim.particles().first_contact[s]);
         checks.push(Check {
             quantity: if k == 0 {
                 "landing of particle 0 (exact), s".into()
@@ -169,13 +169,13 @@ pub fn run_column(dt: Option<f64>) -> Result<ColumnRun, VerifyError> {
     let table = Table {
         title: format!(
             "column (cases/column.toml) at t = {} s, {} steps, step {}",
-            sim.time,
-            sim.steps,
+            sim.time(),
+            sim.steps(),
             dt.map_or("auto".to_string(), |dt| format!("{dt:e} s"))
         ),
         checks,
     };
-    Ok(ColumnRun { table, steps: sim.steps, wall, max_overlap_error, first_landing_error })
+    Ok(ColumnRun { table, steps: sim.steps(), wall, max_overlap_error, first_landing_error })
 }
 
 /// The inviscid check: one paper particle released 0.05 mm above the floor
@@ -192,14 +192,14 @@ pub fn bounce(bounces: usize, steps_per_collision: f64) -> Result<Table, VerifyE
     let case = Case::parse(&case_text, "bounce")?;
     let mut sim = Simulation::new(&case, RunOptions::default())?;
     let g = ColumnPhysics::paper().gravity;
-    let start = sim.particles.position[0].z;
+    let start = sim.particles().position[0].z;
     let mut apexes = Vec::new();
     let mut touching = false;
     while apexes.len() < bounces {
         sim.step(f64::INFINITY)?;
-        let now = sim.last_stats.touching > 0;
+        let now = sim.last_stats().touching > 0;
         if touching && !now {
-            let (z, vz) = (sim.particles.position[0].z, sim.particles.velocity[0].z);
+            let (z, vz) = (sim.particles().position[0].z, sim.particles().velocity[0].z);
             apexes.push(z + vz * vz / (2.0 * g));
         }
         touching = now;
@@ -207,7 +207,7 @@ pub fn bounce(bounces: usize, steps_per_collision: f64) -> Result<Table, VerifyE
     let first = apexes[0];
     let last = apexes[bounces - 1];
     Ok(Table {
-        title: format!("inviscid bounce (mu = 0) on the floor, {bounces} bounces, {} steps", sim.steps),
+        title: format!("inviscid bounce (mu = 0) on the floor, {bounces} bounces, {} steps", sim.steps()),
         checks: vec![
             Check {
                 quantity: "first apex height / release height".into(),

@@ -98,7 +98,7 @@ pub fn single_particle(cells_per_d: f64, self_correction: bool) -> Result<Settli
     let mut sim = simulation(&single_particle_case(cells_per_d, self_correction), false);
     let a_over_l = 0.5 / SINGLE_BOX;
     let expected = stokes_speed() * (1.0 - 2.8373 * a_over_l + 4.19 * a_over_l.powi(3));
-    let height = |sim: &Simulation| sim.particles.position[0].z + sim.particles.position_low[0].z;
+    let height = |sim: &Simulation| sim.particles().position[0].z + sim.particles().position_low[0].z;
     sim.advance_to(0.8)?;
     let z0 = height(&sim);
     sim.advance_to(1.0)?;
@@ -181,8 +181,8 @@ pub fn hindered(phi: f64, drag: &str, parallel: bool) -> Result<SettlingRun, Blo
     let mut sim = simulation(&suspension_case(phi, drag), parallel);
     let box_volume = (SUSPENSION_BOX * D).powi(3);
     let relative_speed = |sim: &Simulation| {
-        let p = &sim.particles;
-        let fluid = sim.fluid.as_ref().expect("the scene is coupled");
+        let p = sim.particles();
+        let fluid = sim.fluid().expect("the scene is coupled");
         let solid: f64 = (0..p.len()).map(|k| p.velocity[k].z * 4.0 / 3.0 * PI * p.radius[k].powi(3)).sum();
         let flux = (solid + fluid.momentum().z / fluid.settings.density) / box_volume;
         let mean = (0..p.len()).map(|k| p.velocity[k].z).sum::<f64>() / p.len() as f64;
@@ -289,7 +289,7 @@ pub fn fixed_bed(parallel: bool) -> Result<(Check, f64), Blowup> {
     let speed = 2.0e-4;
     let mut sim = simulation(&bed_case(speed), parallel);
     sim.advance_to(0.02)?;
-    let fluid = sim.fluid.as_ref().expect("the scene is coupled");
+    let fluid = sim.fluid().expect("the scene is coupled");
     let [nx, ny, _] = fluid.grid.cells;
     let layer = |k: usize, field: &[f64]| (0..nx * ny).map(|c| field[c + nx * ny * k]).sum::<f64>() / (nx * ny) as f64;
     let (lo, hi) = (1, 4);

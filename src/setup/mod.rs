@@ -1,14 +1,72 @@
-//! Builds the initial particles of a case and checks them: sizes, positions
-//! inside the box, and no overlap at the start.
+//! Everything before the first step: the initial particles of a case and
+//! their checks (sizes, positions inside the box, no overlap at the start),
+//! their body forces, the derived figures and start-up checks
+//! (`figures`, `checks`), the coupled fluid and the layer's grid (`fluid`).
 
-use crate::case::{Case, CaseError, ParticleBlock, SizeSpec};
+pub mod checks;
+pub mod figures;
+pub mod fluid;
+
+use crate::case::{Case, CaseError, MaterialSpec, ParticleBlock, SizeSpec};
+use crate::fluid::Fluid;
 use crate::geometry::Vec3;
-use crate::particles::Particles;
+use crate::integrate::BodyForces;
+use crate::layer::{LayerSettings, LayerSpec};
+use crate::particles::{Particles, relaxation_time};
 use crate::walls::Domain;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, LogNormal};
 use std::collections::HashMap;
+
+/// The body forces of a case: effective gravity g (1 - rho_f / rho_p) per
+/// material (none on fixed ones) and Stokes drag where the fluid is
+/// viscous. Fixed particles get no inverse mass (no kick moves them) and,
+/// with drag, every particle its Stokes relaxation time.
+pub fn body_forces(case: &Case, particles: &mut Particles) -> BodyForces {
+    let fluid = &case.file.fluid;
+    let gravity_vec = Vec3::from(case.file.gravity);
+    let buoyant = |m: &MaterialSpec| gravity_vec * (1.0 - fluid.density.unwrap_or(0.0) / m.density);
+    let gravity = case.file.material.iter().map(|m| if m.fixed { Vec3::zeros() } else { buoyant(m) }).collect();
+    for k in 0..particles.len() {
+        if case.file.material[particles.material[k] as usize].fixed {
+            particles.inv_mass[k] = 0.0;
+        }
+    }
+    let drag = fluid.viscosity > 0.0;
+    if drag {
+        for k in 0..particles.len() {
+            particles.relaxation_time[k] = relaxation_time(particles.mass[k], particles.radius[k], fluid.viscosity);
+        }
+    }
+    BodyForces { gravity, drag }
+}
+
+/// The filtration layer's grid and criteria, for cases with fields or a
+/// filter (None otherwise): the coupled fluid's grid, or the grid of
+/// `fluid.cell_size` in a decoupled run. `d_max` is the largest diameter, m.
+pub fn layer_spec(
+    case: &Case,
+    domain: &Domain,
+    fluid: Option<&Fluid>,
+    particles: &Particles,
+    d_max: f64,
+) -> Result<Option<LayerSpec>, CaseError> {
+    if !(case.file.output.fields || case.file.filter.is_some()) {
+        return Ok(None);
+    }
+    let d_min = particles.radius.iter().fold(f64::INFINITY, |m, &r| m.min(2.0 * r));
+    let grid = match fluid {
+        Some(f) => f.grid.clone(),
+        None => fluid::case_grid(case, domain, d_max)?,
+    };
+    let settings = LayerSettings {
+        resolution: case.file.output.profile_resolution.unwrap_or(0.1 * d_min),
+        window: d_max,
+        cake_solid_fraction: case.file.filter.as_ref().map_or(0.3, |f| f.cake_solid_fraction),
+    };
+    Ok(Some(LayerSpec { grid, settings }))
+}
 
 /// Where a particle came from, for error messages: block index and index in it.
 #[derive(Debug, Clone, Copy)]

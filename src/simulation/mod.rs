@@ -1,0 +1,585 @@
+//! The simulation and its time step, which reads as the algorithm.
+//!
+//! One particle step ([`Simulation::step`]) runs these stages in order:
+//! 1. kick-drift: the opening half kick with the contact force, then the
+//!    exact flow of gravity, buoyancy and Stokes drag over the step
+//!    (`integrate`);
+//! 2. neighbour update: the list is rebuilt once a particle has moved half
+//!    a skin (`neighbors`, with the contact history carried over);
+//! 3. contact forces: the force loop of the case's contact laws
+//!    (`contact`), and the closing time of pairs not in the list;
+//! 4. kick: the closing half kick, owed to the next step's opening one;
+//! 5. checks: non-finite states and runaway overlaps stop the run; the rest
+//!    detector watches for equilibrium.
+//!
+//! [`Simulation::advance_to`] steps the particles to the next event, then
+//! runs the events due: the feed's insertions, then the fluid exchange
+//! (none in the decoupled model: the fluid is at rest and its drag is part
+//! of the exact drift).
+
+mod held;
+mod rest;
+mod timing;
+
+pub use timing::{Counters, SAMPLE_EVERY};
+
+use crate::case::{Case, CaseError};
+use crate::contact::{ContactModel, ContactStats, Horizon, closing_time};
+use crate::feed::Feed;
+use crate::fluid::Fluid;
+use crate::geometry::Vec3;
+use crate::integrate::{BodyForces, DriftReport, Integrator};
+use crate::layer::{self, LayerSpec, LayerState};
+use crate::neighbors::NeighborList;
+use crate::particles::Particles;
+use crate::setup::figures::{CaseFigures, derive_figures, stiffest_measure};
+use crate::setup::{self, checks};
+use crate::step_control::{StepControl, StepPolicy};
+use crate::walls::Domain;
+use rest::RestDetector;
+use std::fmt;
+use std::time::{Duration, Instant};
+use timing::{Stage, StageTimer};
+
+/// A run that went wrong: which particle, when, and the likely cause.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Blowup {
+    /// Id of the particle (None: the fluid solver failed).
+    pub particle: Option<u32>,
+    /// Simulated time, s.
+    pub time: f64,
+    /// What happened and what to do.
+    pub cause: String,
+}
+
+impl fmt::Display for Blowup {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self.particle {
+            Some(id) => write!(f, "simulation failed at t = {:.9e} s on particle {id}: {}", self.time, self.cause),
+            None => write!(f, "simulation failed at t = {:.9e} s in the fluid: {}", self.time, self.cause),
+        }
+    }
+}
+
+impl std::error::Error for Blowup {}
+
+/// Overlap, relative to the smaller diameter, above which a run stops.
+pub const RUNAWAY_OVERLAP: f64 = 0.1;
+
+/// Whether simulated time `time` (s) has reached `target` (s), to the
+/// round-off of the sums that carried it there.
+fn reached(time: f64, target: f64) -> bool {
+    time >= target * (1.0 - 1e-12)
+}
+
+/// A running simulation.
+pub struct Simulation {
+    name: String,
+    particles: Particles,
+    domain: Domain,
+    contact: ContactModel,
+    body: BodyForces,
+    neighbors: NeighborList,
+    fluid: Option<Fluid>,
+    layer: Option<LayerSpec>,
+    integrator: Integrator,
+    step_control: StepControl,
+    time: f64,
+    steps: u64,
+    dissipated: f64,
+    contact_dissipated: f64,
+    lost: usize,
+    initial_count: usize,
+    next_id: u32,
+    feed: Option<Feed>,
+    counters: Counters,
+    figures: CaseFigures,
+    last_stats: ContactStats,
+    last_max_speed: f64,
+    smallest_step: f64,
+    parallel: bool,
+    rest: RestDetector,
+}
+
+/// Options that the command line may set over the case.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct RunOptions {
+    /// Override the case's time step, s.
+    pub time_step: Option<f64>,
+    /// Use the rayon pool (the caller installs it).
+    pub parallel: bool,
+    /// Run a coupled case decoupled (fluid at rest), as `--no-coupling`.
+    pub no_coupling: bool,
+}
+
+impl Simulation {
+    /// Builds a simulation from a validated case: the particles and their
+    /// body forces, the contact model, the start-up checks and figures, the
+    /// step control, the coupled fluid, the layer and the feed; then the
+    /// first neighbour list and forces.
+    pub fn new(case: &Case, options: RunOptions) -> Result<Simulation, CaseError> {
+        let domain = Domain::new(&case.file.domain);
+        let start = setup::build_particles(case, &domain)?;
+        let mut particles = start.particles;
+        let body = setup::body_forces(case, &mut particles);
+        let fed_max = case.file.feed.as_ref().map_or(0.0, |f| f.size.largest());
+        let d_max = particles.radius.iter().fold(fed_max, |m, &r| m.max(2.0 * r));
+        let contact = ContactModel::new(case, 0.5 * d_max);
+        if contact.rotates() || start.spins.is_some() {
+            let n = particles.len();
+            particles.enable_rotation(start.spins.unwrap_or_else(|| vec![Vec3::zeros(); n]));
+        }
+        if contact.laws.any() {
+            particles.enable_wall_history(domain.walls.len());
+        }
+        let skin = case.file.run.neighbor_skin * d_max;
+        checks::check_skin(&contact, skin, d_max)?;
+        checks::check_periodic(&domain, d_max, skin)?;
+        let start_figures = derive_figures(case, &particles, &body, &contact, &domain);
+        let (policy, step, step_reason) = checks::step_policy(case, options.time_step, &start_figures)?;
+        let gravity = Vec3::from(case.file.gravity).norm();
+        let step_control = StepControl::new(policy, stiffest_measure(&particles, &contact), gravity, skin);
+        let figures = CaseFigures { step, step_reason, ..start_figures };
+        let neighbors = NeighborList::new(&domain, d_max, skin);
+        let fluid = if case.file.fluid.coupling && !options.no_coupling {
+            Some(setup::fluid::coupled_fluid(case, &domain, &mut particles, &body, &figures, d_max)?)
+        } else {
+            None
+        };
+        let layer = setup::layer_spec(case, &domain, fluid.as_ref(), &particles, d_max)?;
+        let rest =
+            RestDetector::new(body.drag && fluid.is_none(), case.file.run.rest_tolerance, figures.relaxation_range);
+        let initial_count = particles.len();
+        let feed = match &case.file.feed {
+            Some(spec) => Some(Feed::new(spec, case, &domain, fluid.as_ref().map(|f| f.settings.time_step))?),
+            None => None,
+        };
+        let mut sim = Simulation {
+            name: case.name.clone(),
+            particles,
+            domain,
+            contact,
+            body,
+            neighbors,
+            fluid,
+            layer,
+            integrator: Integrator::default(),
+            step_control,
+            time: 0.0,
+            steps: 0,
+            dissipated: 0.0,
+            contact_dissipated: 0.0,
+            lost: 0,
+            initial_count,
+            next_id: initial_count as u32,
+            feed,
+            counters: Counters::default(),
+            figures,
+            last_stats: ContactStats::none(),
+            last_max_speed: 0.0,
+            smallest_step: f64::INFINITY,
+            parallel: options.parallel,
+            rest,
+        };
+        sim.rebuild_neighbors();
+        sim.last_stats = sim.compute_forces(0.0);
+        sim.last_max_speed = sim.particles.velocity.iter().fold(0.0f64, |m, v| m.max(v.norm()));
+        Ok(sim)
+    }
+
+    /// One time step of at most `limit` s; returns the step taken. The
+    /// velocities are synchronised with the positions when it returns.
+    pub fn step(&mut self, limit: f64) -> Result<f64, Blowup> {
+        let taken = self.step_owing_kick(limit);
+        self.integrator.settle_kick(&mut self.particles, self.parallel);
+        taken
+    }
+
+    /// One time step, stage by stage (see the module doc), that leaves its
+    /// closing half kick owed to the next step's opening one (see
+    /// [`Integrator::defer_kick`]): the velocities lag the positions by that
+    /// kick until it is settled.
+    fn step_owing_kick(&mut self, limit: f64) -> Result<f64, Blowup> {
+        let dt = self.step_control.next_step(&self.last_stats, self.last_max_speed).min(limit);
+        let mut timer = StageTimer::start(self.steps);
+        let drift = self.kick_drift(dt);
+        timer.lap(Stage::Integration);
+        let moved = self.update_neighbors(&drift);
+        timer.lap(Stage::NeighborSearch);
+        let stats = self.contact_forces(dt, &drift, moved);
+        timer.lap(Stage::ContactForces);
+        self.integrator.defer_kick(dt);
+        timer.book(&mut self.counters);
+        self.book(dt, &drift, &stats);
+        self.check(&drift, &stats, dt)?;
+        if self.feed.as_ref().is_none_or(|f| !f.active()) {
+            self.rest.observe(self.time, drift.max_displacement / dt, &stats);
+        }
+        self.last_stats = stats;
+        self.last_max_speed = drift.max_speed;
+        Ok(dt)
+    }
+
+    /// Stage 1: the opening half kick and the exact drift over `dt` (s).
+    fn kick_drift(&mut self, dt: f64) -> DriftReport {
+        let track_speed = matches!(self.step_control.policy, StepPolicy::Auto { .. });
+        let reference = self.neighbors.reference();
+        let drift =
+            self.integrator.kick_drift(&mut self.particles, &self.body, dt, reference, track_speed, self.parallel);
+        self.time += dt;
+        drift
+    }
+
+    /// Stage 2: rebuilds the neighbour list once a particle has moved half a
+    /// skin; returns how far (m) a particle has moved since the list in
+    /// force was built.
+    fn update_neighbors(&mut self, drift: &DriftReport) -> f64 {
+        if drift.max_moved > 0.5 * self.neighbors.skin() {
+            self.rebuild_neighbors();
+            return 0.0;
+        }
+        drift.max_moved
+    }
+
+    /// Stage 3: the contact forces after the step `dt` (s), and the
+    /// shortest time in which pairs and walls outside the list (at least a
+    /// skin less twice `moved` (m) apart) could close.
+    fn contact_forces(&mut self, dt: f64, drift: &DriftReport, moved: f64) -> ContactStats {
+        let mut stats = self.compute_forces(dt);
+        let unlisted_gap = self.neighbors.skin() - 2.0 * moved;
+        let unlisted = closing_time(unlisted_gap, 2.0 * drift.max_speed, self.step_control.gravity);
+        stats.min_closing_time = stats.min_closing_time.min(unlisted);
+        stats
+    }
+
+    /// Books a step of `dt` (s): its count, dissipation and contact load.
+    fn book(&mut self, dt: f64, drift: &DriftReport, stats: &ContactStats) {
+        self.steps += 1;
+        self.counters.contact_entries += stats.touching as u64;
+        self.dissipated += drift.dissipated;
+        self.contact_dissipated += stats.dissipated;
+        self.smallest_step = self.smallest_step.min(dt);
+    }
+
+    /// Steps until simulated time reaches `target` (s). With a fixed step the
+    /// last step is not shortened (time stops at the first step at or past
+    /// it), except in coupled runs, whose particles land on every fluid step.
+    pub fn advance_to(&mut self, target: f64) -> Result<(), Blowup> {
+        loop {
+            let until = self.next_event(target);
+            self.advance_particles_to(until)?;
+            self.feed_particles();
+            self.exchange_with_fluid()?;
+            if reached(self.time, target) || self.rest.since.is_some() {
+                return Ok(());
+            }
+        }
+    }
+
+    /// The time (s) the particles step to next: `target`, or an earlier
+    /// fluid exchange or feed insertion.
+    fn next_event(&self, target: f64) -> f64 {
+        let mut until = self.fluid.as_ref().map_or(target, |f| f.next_exchange.min(target));
+        if let Some(feed) = &self.feed
+            && feed.active()
+        {
+            until = until.min(feed.next_time);
+        }
+        until
+    }
+
+    /// Inserts the particles the feed owes by now, if an insertion is due
+    /// (before the fluid step at the same time, which then hands them their
+    /// fluid velocity).
+    fn feed_particles(&mut self) {
+        let Some(feed) = &mut self.feed else { return };
+        if !feed.active() || !reached(self.time, feed.next_time) {
+            return;
+        }
+        let inflow_volume = self.fluid.as_ref().map(|f| f.inflow_volume);
+        let fed = feed.place(self.time, inflow_volume, &self.particles, &self.domain);
+        if fed.is_empty() {
+            return;
+        }
+        let (material, density, velocity) = (feed.material, feed.density(), feed.entry_velocity);
+        for f in fed {
+            self.particles.append(self.next_id, material, f.radius, density, f.centre, velocity, f.relaxation_time);
+            self.next_id += 1;
+        }
+        self.rebuild_neighbors();
+    }
+
+    /// The fluid step, if one is due: which particles are held, then the
+    /// exchange of porosity, drag and velocity with the fluid.
+    fn exchange_with_fluid(&mut self) -> Result<(), Blowup> {
+        let Some(fluid) = &mut self.fluid else { return Ok(()) };
+        if !reached(self.time, fluid.next_exchange) {
+            return Ok(());
+        }
+        self.time = fluid.next_exchange;
+        let clock = Instant::now();
+        let par = if self.parallel { faer::Par::rayon(0) } else { faer::Par::Seq };
+        held::update_held(&mut self.particles, &self.neighbors, &self.domain, &self.body.gravity, fluid);
+        fluid.exchange(&mut self.particles, par).map_err(|failure| Blowup {
+            particle: None,
+            time: self.time,
+            cause: format!(
+                "{failure}. Likely causes: too low a fluid.max_iterations, a fluid step far too large \
+                 for the grid (lower fluid.time_step), or a porosity near zero in some cell (cells too small \
+                 for the packing: raise fluid.cell_size)"
+            ),
+        })?;
+        self.integrator.invalidate();
+        self.counters.fluid_coupling += clock.elapsed();
+        Ok(())
+    }
+
+    fn advance_particles_to(&mut self, target: f64) -> Result<(), Blowup> {
+        let stepped = self.step_particles_to(target);
+        self.integrator.settle_kick(&mut self.particles, self.parallel);
+        stepped
+    }
+
+    /// The steps of [`Self::advance_particles_to`], each but the last owing
+    /// its closing kick to the next.
+    fn step_particles_to(&mut self, target: f64) -> Result<(), Blowup> {
+        let fixed = matches!(self.step_control.policy, StepPolicy::Fixed(_)) && self.fluid.is_none();
+        while !reached(self.time, target) {
+            if self.rest.since.is_some() {
+                self.time = self.time.max(target);
+                break;
+            }
+            if fixed {
+                self.step_owing_kick(f64::INFINITY)?;
+            } else {
+                self.step_owing_kick(target - self.time)?;
+                if (target - self.time).abs() <= 1e-12 * target {
+                    self.time = target;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Contact forces (and torques) after a step of `dt` (s); springs with
+    /// history advance by the drift of that step, so `dt = 0` evaluates the
+    /// present state without changing it.
+    pub fn compute_forces(&mut self, dt: f64) -> ContactStats {
+        let auto = matches!(self.step_control.policy, StepPolicy::Auto { .. });
+        // Closing times beyond four steps cannot limit the next step, which
+        // at most doubles and keeps half the closing time as margin.
+        let horizon = auto.then_some(Horizon { gravity: self.step_control.gravity, time: 4.0 * self.current_step() });
+        self.contact.compute(
+            &mut self.particles,
+            &self.neighbors,
+            &self.domain,
+            self.time,
+            0.5 * dt,
+            &self.body.gravity,
+            horizon,
+            self.parallel,
+        )
+    }
+
+    /// Rebuilds the neighbour list now: wraps the centres, drops particles
+    /// that left, sorts the slots by cell and carries the contact history
+    /// over (the step does this whenever a particle has moved half a skin).
+    pub fn rebuild_neighbors(&mut self) {
+        self.rearrange(|_| {});
+    }
+
+    /// Changes the particles by hand between steps (moves them, reorders
+    /// their slots), then rebuilds the neighbour list as
+    /// [`Self::rebuild_neighbors`] does; the forces are those of the old
+    /// state until [`Self::compute_forces`] runs.
+    ///
+    /// The carry reads the old list, whose slots name particles through the
+    /// ids they had when it was built: it runs before the change and before
+    /// the particles that left are removed (which shifts the later slots).
+    /// Particles appended since (the feed) sit beyond the old list's slots
+    /// and have no contacts in it.
+    pub fn rearrange(&mut self, change: impl FnOnce(&mut Particles)) {
+        let carried = self.contact.carry_history(&self.neighbors, &self.particles.id);
+        change(&mut self.particles);
+        for x in &mut self.particles.position {
+            self.domain.wrap(x);
+        }
+        if !self.domain.open_faces.is_empty() {
+            let keep: Vec<bool> = self.particles.position.iter().map(|x| !self.domain.has_left(x)).collect();
+            let leaving = keep.iter().filter(|&&k| !k).count();
+            if leaving > 0 {
+                self.particles.retain(&keep);
+                self.lost += leaving;
+            }
+        }
+        self.neighbors.build(&mut self.particles, &self.domain, self.parallel);
+        if let Some(carried) = carried {
+            self.contact.restore_history(carried, &self.neighbors, &self.particles.id, self.next_id as usize);
+        }
+        self.integrator.invalidate();
+    }
+
+    /// Sets the effective gravity (m/s^2) of material `material`: a load
+    /// changed in the middle of a run.
+    pub fn set_effective_gravity(&mut self, material: usize, gravity: Vec3) {
+        self.body.gravity[material] = gravity;
+    }
+
+    /// Starts each pressure solve from the previous pressure (`true`, the
+    /// default) or from zero: the coupled bench compares the two.
+    pub fn set_pressure_warm_start(&mut self, warm: bool) {
+        if let Some(fluid) = &mut self.fluid {
+            fluid.settings.warm_start = warm;
+        }
+    }
+
+    /// Books wall time spent writing outputs.
+    pub fn book_output_time(&mut self, elapsed: Duration) {
+        self.counters.output += elapsed;
+    }
+
+    /// Stage 5: stops the run on a non-finite state or a runaway overlap.
+    fn check(&self, drift: &DriftReport, stats: &ContactStats, dt: f64) -> Result<(), Blowup> {
+        if let Some(slot) = drift.non_finite {
+            return Err(Blowup {
+                particle: Some(self.particles.id[slot]),
+                time: self.time,
+                cause: format!(
+                    "its position or velocity is no longer finite (step {dt:.3e} s); the step is too large \
+                     for the contact stiffness: use time_step = \"auto\" or a smaller fixed step"
+                ),
+            });
+        }
+        let (overlap, slot) = stats.max_overlap;
+        if overlap > RUNAWAY_OVERLAP {
+            return Err(Blowup {
+                particle: Some(self.particles.id[slot]),
+                time: self.time,
+                cause: format!(
+                    "runaway overlap of {:.1} % of its diameter (step {dt:.3e} s); likely causes: a step too \
+                     large for the impact speed (use time_step = \"auto\" or a smaller step), or a modulus \
+                     too low for the load (raise material.modulus)",
+                    100.0 * overlap
+                ),
+            });
+        }
+        Ok(())
+    }
+
+    /// The filtration layer now (None when the case measures none).
+    pub fn measure_layer(&self) -> Option<LayerState> {
+        let spec = self.layer.as_ref()?;
+        Some(layer::measure(&self.particles, &self.domain, &spec.grid, self.fluid.as_ref(), &spec.settings, self.time))
+    }
+
+    /// Case name.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// The particles.
+    pub fn particles(&self) -> &Particles {
+        &self.particles
+    }
+
+    /// The box.
+    pub fn domain(&self) -> &Domain {
+        &self.domain
+    }
+
+    /// The contact laws.
+    pub fn contact(&self) -> &ContactModel {
+        &self.contact
+    }
+
+    /// Gravity, buoyancy and drag.
+    pub fn body(&self) -> &BodyForces {
+        &self.body
+    }
+
+    /// The neighbour list.
+    pub fn neighbors(&self) -> &NeighborList {
+        &self.neighbors
+    }
+
+    /// The coupled fluid (None: decoupled, fluid at rest).
+    pub fn fluid(&self) -> Option<&Fluid> {
+        self.fluid.as_ref()
+    }
+
+    /// The filtration layer's grid and criteria (cases with fields or a filter).
+    pub fn layer(&self) -> Option<&LayerSpec> {
+        self.layer.as_ref()
+    }
+
+    /// The continuous particle feed (None: the case has none).
+    pub fn feed(&self) -> Option<&Feed> {
+        self.feed.as_ref()
+    }
+
+    /// Simulated time, s.
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+
+    /// Steps taken.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// Energy dissipated by drag so far, J.
+    pub fn dissipated(&self) -> f64 {
+        self.dissipated
+    }
+
+    /// Energy dissipated by the contact laws so far, J.
+    pub fn contact_dissipated(&self) -> f64 {
+        self.contact_dissipated
+    }
+
+    /// Particles that left through open faces.
+    pub fn lost(&self) -> usize {
+        self.lost
+    }
+
+    /// Number of particles at the start (ids run 0..initial_count; fed
+    /// particles are named from it on).
+    pub fn initial_count(&self) -> usize {
+        self.initial_count
+    }
+
+    /// Stage timings.
+    pub fn counters(&self) -> &Counters {
+        &self.counters
+    }
+
+    /// The case's derived figures (what `sedem check` prints).
+    pub fn figures(&self) -> &CaseFigures {
+        &self.figures
+    }
+
+    /// The last force loop's statistics.
+    pub fn last_stats(&self) -> &ContactStats {
+        &self.last_stats
+    }
+
+    /// The step in force, s.
+    pub fn current_step(&self) -> f64 {
+        self.step_control.current()
+    }
+
+    /// Time from which the system was at rest and stepping stopped, s.
+    pub fn at_rest_since(&self) -> Option<f64> {
+        self.rest.since
+    }
+
+    /// Smallest step taken so far, s.
+    pub fn smallest_step(&self) -> f64 {
+        self.smallest_step
+    }
+
+    /// Whether the particle arrays are processed on the rayon pool.
+    pub fn parallel(&self) -> bool {
+        self.parallel
+    }
+}
