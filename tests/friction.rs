@@ -3,7 +3,7 @@
 //! states its tolerance and where the residual comes from.
 
 use sedem::case::Case;
-use sedem::contact::adhesion::{self, Jkr};
+use sedem::contact::normal::{dmt, jkr, jkr::JkrContact};
 use sedem::geometry::Vec3;
 use sedem::simulation::{RunOptions, Simulation};
 
@@ -286,7 +286,7 @@ fn holds(law: &str, load: f64) -> bool {
 #[test]
 fn pull_off_force_matches_dmt_and_jkr() {
     let (r, work) = (2.5e-5, 0.05);
-    for (law, pull_off) in [("dmt", adhesion::dmt_pull_off(work, r)), ("jkr", adhesion::jkr_pull_off(work, r))] {
+    for (law, pull_off) in [("dmt", dmt::pull_off(work, r)), ("jkr", jkr::pull_off(work, r))] {
         let below = holds(law, 0.99 * pull_off);
         let above = holds(law, 1.01 * pull_off);
         println!("{law}: pull-off {pull_off:.4e} N; holds at 0.99: {below}, at 1.01: {above}");
@@ -304,7 +304,7 @@ fn jkr_spheres_stick_below_and_separate_above_the_critical_speed() {
     let (d, work, modulus, density): (f64, f64, f64, f64) = (5.0e-5, 0.05, 1.0e7, 2500.0);
     let r = 0.5 * d;
     let mass = density * 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
-    let jkr = Jkr { modulus, reduced_radius: 0.5 * r, work };
+    let jkr = JkrContact { modulus, reduced_radius: 0.5 * r, work };
     let critical = jkr.sticking_speed(0.5 * mass);
     println!("JKR critical sticking speed {critical:.5e} m/s");
     for (factor, sticks) in [(1e-3, true), (0.995, true), (1.005, false)] {

@@ -1,7 +1,8 @@
 //! Contact forces between spheres and between spheres and walls.
 //!
 //! A contact model is composed from small laws: `normal` (Hertz),
-//! `damping`, `tangential` (sliding friction), `rolling` and `adhesion`.
+//! `damping`, `tangential` (sliding friction) and `rolling`, the normal law
+//! being Hertz or Hertz with adhesion (DMT, JKR; see [`normal`]).
 //! The force loop is generic over the damping law, over whether the step
 //! control needs contact statistics, and over whether any law with history
 //! (tangential, rolling, adhesion) is on; the [`ContactModel`] picks the
@@ -12,7 +13,6 @@
 //! off has no loop. The coefficients of each material pair come from the
 //! [`PairTable`] (`table`).
 
-pub mod adhesion;
 pub mod damping;
 mod force_loop;
 pub mod history;
@@ -28,9 +28,11 @@ use crate::neighbors::NeighborList;
 use crate::particles::Particles;
 use crate::simd::Avx2;
 use crate::walls::Domain;
+use crate::with_normal_law;
 use damping::{Undamped, Viscoelastic};
 use force_loop::{LoopOutput, Motion, Scratch, Step, forces};
 use history::{Carried, PairHistory};
+use normal::{Hertz, NormalLaw, PairSurface};
 pub use table::{PairTable, Surface};
 
 /// A spring in series with a slider and in parallel with a dashpot: the
@@ -178,17 +180,11 @@ impl ContactModel {
             adhesion: spec.adhesion,
             rolling_damping: spec.rolling_damping,
         };
-        let reach = if laws.adhesion == AdhesionLaw::Jkr {
-            let surfaces =
-                table.surface.iter().zip(&table.modulus).chain(table.wall_surface.iter().zip(&table.wall_modulus));
-            surfaces
-                .map(|(s, &e)| {
-                    -adhesion::Jkr { modulus: e, reduced_radius: max_radius, work: s.work }.separation_overlap()
-                })
-                .fold(0.0, f64::max)
-        } else {
-            0.0
-        };
+        let surfaces =
+            table.surface.iter().zip(&table.modulus).chain(table.wall_surface.iter().zip(&table.wall_modulus));
+        let reach = with_normal_law!(laws.adhesion, Law => surfaces
+            .map(|(s, &e)| Law::separation_distance(&PairSurface { modulus: e, reduced_radius: max_radius, work: s.work }))
+            .fold(0.0, f64::max));
         ContactModel {
             table,
             damping,
@@ -223,10 +219,8 @@ impl ContactModel {
             DampingLaw::Undamped => "Hertz normal (undamped)",
             DampingLaw::Viscoelastic => "Hertz normal + Tsuji viscoelastic damping",
         }];
-        match self.laws.adhesion {
-            AdhesionLaw::Off => {}
-            AdhesionLaw::Dmt => laws.push("DMT adhesion"),
-            AdhesionLaw::Jkr => laws.push("JKR adhesion"),
+        if let Some(name) = with_normal_law!(self.laws.adhesion, Law => Law::NAME) {
+            laws.push(name);
         }
         if self.laws.tangential == TangentialLaw::Mindlin {
             laws.push("Mindlin tangential spring with Coulomb slip");
@@ -273,23 +267,11 @@ impl ContactModel {
         if !holds {
             return None;
         }
-        let stiffness = normal::stiffness(modulus, reduced_radius);
         let h_plus = h.max(0.0);
-        let (mut energy, normal_force, contact_radius) = match self.laws.adhesion {
-            AdhesionLaw::Off => {
-                (normal::energy(stiffness, h_plus), normal::force(stiffness, h_plus, h_plus.sqrt()), None)
-            }
-            AdhesionLaw::Dmt => {
-                let pull = adhesion::dmt_pull_off(surface.work, reduced_radius);
-                let hertz = normal::force(stiffness, h_plus, h_plus.sqrt());
-                (normal::energy(stiffness, h_plus) - pull * h_plus, hertz - pull, None)
-            }
-            AdhesionLaw::Jkr => {
-                let jkr = adhesion::Jkr { modulus, reduced_radius, work: surface.work };
-                let a = state.map_or_else(|| jkr.contact_radius(h), |s| s.contact_root * s.contact_root);
-                (jkr.potential(a), jkr.force(a), Some(a))
-            }
-        };
+        let pair = PairSurface { modulus, reduced_radius, work: surface.work };
+        let contact_root = state.map(|s| s.contact_root);
+        let (mut energy, normal_force, contact_radius) =
+            with_normal_law!(self.laws.adhesion, Law => Law::stored(&pair, h, contact_root));
         if let Some(s) = state {
             let a = contact_radius.unwrap_or_else(|| (reduced_radius * h_plus).sqrt());
             let normal_stiffness = 1.5 * modulus * a;
@@ -340,16 +322,16 @@ impl ContactModel {
         let track_gaps = horizon.is_some();
         let horizon = horizon.unwrap_or(Horizon { gravity: 0.0, time: 0.0 });
         let full = self.laws.any();
-        let kernel = match (self.damping, track_gaps, full) {
-            (DampingLaw::Undamped, false, false) => forces::<Undamped, false, false>,
-            (DampingLaw::Undamped, true, false) => forces::<Undamped, true, false>,
-            (DampingLaw::Viscoelastic, false, false) => forces::<Viscoelastic, false, false>,
-            (DampingLaw::Viscoelastic, true, false) => forces::<Viscoelastic, true, false>,
-            (DampingLaw::Undamped, false, true) => forces::<Undamped, false, true>,
-            (DampingLaw::Undamped, true, true) => forces::<Undamped, true, true>,
-            (DampingLaw::Viscoelastic, false, true) => forces::<Viscoelastic, false, true>,
-            (DampingLaw::Viscoelastic, true, true) => forces::<Viscoelastic, true, true>,
-        };
+        let kernel = with_normal_law!(self.laws.adhesion, Law => match (self.damping, track_gaps, full) {
+            (DampingLaw::Undamped, false, false) => forces::<Undamped, false, false, Hertz>,
+            (DampingLaw::Undamped, true, false) => forces::<Undamped, true, false, Hertz>,
+            (DampingLaw::Viscoelastic, false, false) => forces::<Viscoelastic, false, false, Hertz>,
+            (DampingLaw::Viscoelastic, true, false) => forces::<Viscoelastic, true, false, Hertz>,
+            (DampingLaw::Undamped, false, true) => forces::<Undamped, false, true, Law>,
+            (DampingLaw::Undamped, true, true) => forces::<Undamped, true, true, Law>,
+            (DampingLaw::Viscoelastic, false, true) => forces::<Viscoelastic, false, true, Law>,
+            (DampingLaw::Viscoelastic, true, true) => forces::<Viscoelastic, true, true, Law>,
+        });
         self.evaluation += 1;
         if full && self.history.states.len() != neighbors.pair_count() {
             // First evaluation: no contact has history yet.

@@ -2,7 +2,8 @@
 //! coefficients (and each material's against the walls), mixed once from
 //! the case's materials.
 
-use super::{adhesion, damping, tangential};
+use super::normal::jkr;
+use super::{damping, tangential};
 use crate::case::{Case, WALL_MATERIAL};
 
 /// Surface coefficients of a material pair (or a material and the walls).
@@ -19,7 +20,7 @@ pub struct Surface {
     /// sqrt(1.5 k_t / k_n): the tangential dashpot over the normal one.
     pub tangential_damping: f64,
     /// The JKR constants of the pair (with its modulus).
-    pub jkr: adhesion::JkrConstants,
+    pub jkr: jkr::JkrConstants,
 }
 
 impl Surface {
@@ -118,7 +119,7 @@ impl PairTable {
             }
         }
         let constants = |s: &mut Surface, modulus: f64| {
-            s.jkr = adhesion::Jkr { modulus, reduced_radius: 1.0, work: s.work }.constants();
+            s.jkr = jkr::JkrContact { modulus, reduced_radius: 1.0, work: s.work }.constants();
         };
         for (s, &e) in surface.iter_mut().zip(&modulus) {
             constants(s, e);

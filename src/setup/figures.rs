@@ -3,10 +3,12 @@
 //! contacts, the contact modes' factor and the largest stable fixed step.
 
 use crate::case::{AdhesionLaw, Case, RollingLaw, TangentialLaw};
-use crate::contact::{ContactModel, adhesion, normal};
+use crate::contact::ContactModel;
+use crate::contact::normal::{self, NormalLaw, PairSurface};
 use crate::integrate::BodyForces;
 use crate::particles::Particles;
 use crate::walls::Domain;
+use crate::with_normal_law;
 
 /// Derived figures of a case: what `sedem check` prints.
 #[derive(Debug, Clone)]
@@ -103,19 +105,9 @@ fn adhesive_collision_time(p: &Particles, contact: &ContactModel, pair_speed: f6
     let modulus = contact.table.max_modulus();
     // (R*, m*) of a smallest pair and of a smallest particle on a wall.
     let (r, m) = (p.radius[k], p.mass[k]);
-    let collision = |reduced_radius: f64, reduced_mass: f64, speed: f64| match contact.laws.adhesion {
-        AdhesionLaw::Dmt => {
-            let stiffness = normal::stiffness(modulus, reduced_radius);
-            let pull = adhesion::dmt_pull_off(work, reduced_radius);
-            let peak = adhesion::dmt_peak_overlap(stiffness, pull, reduced_mass, speed);
-            let equivalent_speed = (0.8 * stiffness * peak * peak * peak.sqrt() / reduced_mass).sqrt();
-            normal::collision_time(stiffness, reduced_mass, equivalent_speed)
-        }
-        _ => {
-            let jkr = adhesion::Jkr { modulus, reduced_radius, work };
-            let spring = 1.5 * modulus * jkr.peak_radius(reduced_mass, speed);
-            std::f64::consts::PI * (reduced_mass / spring).sqrt()
-        }
+    let collision = |reduced_radius: f64, reduced_mass: f64, speed: f64| {
+        let pair = PairSurface { modulus, reduced_radius, work };
+        with_normal_law!(contact.laws.adhesion, Law => Law::collision_time(&pair, reduced_mass, speed))
     };
     collision(0.5 * r, 0.5 * m, pair_speed).min(collision(r, m, wall_speed))
 }

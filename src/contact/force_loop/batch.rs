@@ -13,9 +13,10 @@
 //! (no fused multiply-add), so the forces are the same to the bit either way.
 
 use super::Motion;
-use crate::case::{AdhesionLaw, RollingLaw, TangentialLaw};
+use crate::case::{RollingLaw, TangentialLaw};
 use crate::contact::damping::NormalDamping;
-use crate::contact::{Laws, PairTable, SpringSlider, Surface, adhesion, normal, rolling, tangential};
+use crate::contact::normal::{Lane, NormalLaw, jkr};
+use crate::contact::{Laws, PairTable, SpringSlider, Surface, rolling, tangential};
 use crate::contact_state::ContactState;
 use crate::geometry::Vec3;
 use crate::simd::Avx2;
@@ -378,25 +379,25 @@ impl Batch {
 
     /// Runs the laws on every lane; `dt` (s) advances the springs; given
     /// `avx2`, the lanes run in AVX2 registers.
-    pub fn compute<D: NormalDamping>(&mut self, laws: &Laws, dt: f64, avx2: Option<Avx2>) {
+    pub fn compute<D: NormalDamping, Law: NormalLaw>(&mut self, laws: &Laws, dt: f64, avx2: Option<Avx2>) {
         #[cfg(target_arch = "x86_64")]
         if avx2.is_some() {
             // SAFETY: an `Avx2` exists only where detection found AVX2.
-            unsafe { self.laws_avx2::<D>(laws, dt) };
+            unsafe { self.laws_avx2::<D, Law>(laws, dt) };
             return;
         }
         let _ = avx2;
-        self.laws::<D>(laws, dt);
+        self.laws::<D, Law>(laws, dt);
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    fn laws_avx2<D: NormalDamping>(&mut self, laws: &Laws, dt: f64) {
-        self.laws::<D>(laws, dt);
+    fn laws_avx2<D: NormalDamping, Law: NormalLaw>(&mut self, laws: &Laws, dt: f64) {
+        self.laws::<D, Law>(laws, dt);
     }
 
     /// JKR: 1 / R* of every lane, and the Newton start of every contact
-    /// ([`adhesion::newton_start`]): its last root where usable, tested in
+    /// ([`jkr::newton_start`]): its last root where usable, tested in
     /// the lanes; else a fresh start (a cube root, so not in the lanes),
     /// taken for the few contacts that need it, mostly new ones.
     #[inline(always)]
@@ -404,15 +405,15 @@ impl Batch {
         let mut fresh = LaneSet::NONE;
         for k in 0..BATCH {
             self.inv_radius[k] = 1.0 / self.reduced_radius[k];
-            fresh.flag(k, !adhesion::usable_guess(self.root[k], self.inv_radius[k], self.jkr_c[k]));
+            fresh.flag(k, !jkr::usable_guess(self.root[k], self.inv_radius[k], self.jkr_c[k]));
         }
         for k in fresh.below(self.len) {
-            self.root[k] = adhesion::fresh_start(self.overlap[k], self.inv_radius[k], self.jkr_c[k]);
+            self.root[k] = jkr::fresh_start(self.overlap[k], self.inv_radius[k], self.jkr_c[k]);
         }
     }
 
     /// JKR: Newton on every lane from its start until each has converged
-    /// ([`adhesion::newton_step`]), a lane at a time keeping its root once
+    /// ([`jkr::newton_step`]), a lane at a time keeping its root once
     /// converged, so each root is the one-contact-at-a-time iteration's.
     #[inline(always)]
     fn jkr_roots(&mut self) {
@@ -422,11 +423,11 @@ impl Batch {
         for a in &mut active[..self.len] {
             *a = u64::MAX;
         }
-        for _ in 0..adhesion::NEWTON_ITERATIONS {
+        for _ in 0..jkr::NEWTON_ITERATIONS {
             let mut iterating = 0;
             for (k, active) in active.iter_mut().enumerate() {
                 let (h, inv_radius) = (self.overlap[k], self.inv_radius[k]);
-                let (next, converged) = adhesion::newton_step(self.root[k], h, inv_radius, self.jkr_c[k]);
+                let (next, converged) = jkr::newton_step(self.root[k], h, inv_radius, self.jkr_c[k]);
                 self.root[k] = if *active != 0 { next } else { self.root[k] };
                 *active &= u64::from(!converged).wrapping_neg();
                 iterating |= *active;
@@ -439,16 +440,12 @@ impl Batch {
 
     /// The laws, each over all lanes.
     #[inline(always)]
-    fn laws<D: NormalDamping>(&mut self, laws: &Laws, dt: f64) {
-        if laws.adhesion == AdhesionLaw::Jkr {
+    fn laws<D: NormalDamping, Law: NormalLaw>(&mut self, laws: &Laws, dt: f64) {
+        if Law::HOLDS_APART {
             self.jkr_starts();
             self.jkr_roots();
         }
-        match laws.adhesion {
-            AdhesionLaw::Off => self.normal::<D, 0>(dt),
-            AdhesionLaw::Dmt => self.normal::<D, 1>(dt),
-            AdhesionLaw::Jkr => self.normal::<D, 2>(dt),
-        }
+        self.normal::<D, Law>(dt);
         if laws.tangential == TangentialLaw::Mindlin {
             self.tangential::<D>(dt);
         }
@@ -459,29 +456,30 @@ impl Batch {
         }
     }
 
-    /// The normal force with adhesion (`ADHESION` 0: none, 1: DMT, 2: JKR)
-    /// and damping, the adhesion-corrected load of the friction limits, the
-    /// contact radius and how long the contact lasted of the drift of `dt`
-    /// (s), and the dashpot's work over it.
+    /// The normal force of the case's law with damping, the
+    /// adhesion-corrected load of the friction limits, the contact radius
+    /// and how long the contact lasted of the drift of `dt` (s), and the
+    /// dashpot's work over it.
     #[inline(always)]
-    fn normal<D: NormalDamping, const ADHESION: u8>(&mut self, dt: f64) {
+    fn normal<D: NormalDamping, Law: NormalLaw>(&mut self, dt: f64) {
         for k in 0..BATCH {
             let (h, radius, modulus) = (self.overlap[k], self.reduced_radius[k], self.modulus[k]);
             let sqrt_r = radius.sqrt();
             let stiffness = modulus * sqrt_r;
             let sqrt_h = h.max(0.0).sqrt();
-            let (elastic, contact_radius, pull_off) = match ADHESION {
-                0 => (normal::force(stiffness, h, sqrt_h), sqrt_r * sqrt_h, 0.0),
-                1 => {
-                    let pull = adhesion::dmt_pull_off(self.work[k], radius);
-                    (normal::force(stiffness, h, sqrt_h) - pull, sqrt_r * sqrt_h, pull)
-                }
-                _ => {
-                    let root = self.root[k];
-                    let force = adhesion::force_of_root(root, modulus, self.inv_radius[k], self.jkr_b[k]);
-                    (force, root * root, adhesion::jkr_pull_off(self.work[k], radius))
-                }
+            let lane = Lane {
+                overlap: h,
+                sqrt_overlap: sqrt_h,
+                reduced_radius: radius,
+                sqrt_radius: sqrt_r,
+                modulus,
+                stiffness,
+                work: self.work[k],
+                root: self.root[k],
+                inv_radius: self.inv_radius[k],
+                jkr_b: self.jkr_b[k],
             };
+            let (elastic, contact_radius, pull_off) = Law::lane(&lane);
             let unit = self.unit.get(k);
             let approach = -self.velocity.get(k).dot(&unit);
             // The normal dashpot coefficient, N s/m (zero without damping),
@@ -490,14 +488,14 @@ impl Batch {
             // contact damped while it holds at a negative overlap.
             let dashpot = if D::ACTIVE {
                 let (root_h, touching) =
-                    if ADHESION == 2 { (contact_radius / sqrt_r, contact_radius > 0.0) } else { (sqrt_h, h > 0.0) };
+                    if Law::HOLDS_APART { (contact_radius / sqrt_r, contact_radius > 0.0) } else { (sqrt_h, h > 0.0) };
                 let c = D::coefficient(self.alpha[k], stiffness, 1.0 / self.inv_reduced_mass[k], root_h);
                 if touching { c } else { 0.0 }
             } else {
                 0.0
             };
             let mut normal_force = elastic + dashpot * approach;
-            let load = if ADHESION == 0 {
+            let load = if !Law::ADHESIVE {
                 normal_force = normal_force.max(0.0);
                 normal_force
             } else {
@@ -509,7 +507,7 @@ impl Batch {
             let onset = if drift_approach > 0.0 { (h.max(0.0) / drift_approach).min(dt) } else { dt };
             self.duration[k] = if self.previous_radius[k] > 0.0 { dt } else { onset };
             self.contact_radius[k] = contact_radius;
-            if ADHESION != 2 {
+            if !Law::HOLDS_APART {
                 self.root[k] = contact_radius.sqrt();
             }
             self.dissipated[k] = (normal_force - elastic) * approach * dt;
@@ -708,7 +706,9 @@ impl LaneSet {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::case::AdhesionLaw;
     use crate::contact::damping::Viscoelastic;
+    use crate::with_normal_law;
 
     /// A batch of contacts in every regime the laws branch on (new and
     /// continuing, sticking and sliding, springs to turn, adhesive pull).
@@ -723,7 +723,7 @@ mod tests {
         };
         let mut vector = |scale: f64| Vec3::new(next(), next(), next()) * scale;
         b.len = BATCH;
-        let jkr = adhesion::Jkr { modulus: 1e7, reduced_radius: 1.0, work: 1e-4 }.constants();
+        let jkr = jkr::JkrContact { modulus: 1e7, reduced_radius: 1.0, work: 1e-4 }.constants();
         for k in 0..BATCH {
             let radius = 5e-5 * (1.0 + vector(1.0).x);
             b.overlap[k] = 1e-7 * vector(1.0).x.abs() * (k % 4) as f64;
@@ -787,7 +787,7 @@ mod tests {
                 before.rolling_friction[k] = if k < capped { 1e-4 } else { 1e2 };
             }
             let mut after = before.clone();
-            after.compute::<Viscoelastic>(&laws, dt, Avx2::detect());
+            with_normal_law!(laws.adhesion, Law => after.compute::<Viscoelastic, Law>(&laws, dt, Avx2::detect()));
             let (mut slid, mut at_cap) = (0, 0);
             for k in 0..BATCH {
                 let n = before.unit.get(k);
@@ -856,8 +856,8 @@ mod tests {
             for rolling in [RollingLaw::Off, RollingLaw::ConstantTorque, RollingLaw::Epsd] {
                 let laws = Laws { tangential: TangentialLaw::Mindlin, rolling, adhesion, rolling_damping: 0.3 };
                 let (mut narrow, mut wide) = (batch(&laws), batch(&laws));
-                narrow.compute::<Viscoelastic>(&laws, 1e-7, None);
-                wide.compute::<Viscoelastic>(&laws, 1e-7, Some(avx2));
+                with_normal_law!(adhesion, Law => narrow.compute::<Viscoelastic, Law>(&laws, 1e-7, None));
+                with_normal_law!(adhesion, Law => wide.compute::<Viscoelastic, Law>(&laws, 1e-7, Some(avx2)));
                 let bits = |b: &Batch, k: usize| {
                     let o = b.outcome(k);
                     let vectors = [o.force, o.torque[0], o.torque[1], b.spring.get(k), b.rolling.get(k)];

@@ -4,9 +4,8 @@
 
 use super::batch::{self, BATCH, Batch, Held};
 use super::{ContactStats, ForceLoop, Measured, SlotSum, Span, closing_time, record, stamp_first_contact};
-use crate::case::AdhesionLaw;
 use crate::contact::damping::NormalDamping;
-use crate::contact::{adhesion, normal};
+use crate::contact::normal::{self, NormalLaw, PairSurface};
 use crate::contact_state::ContactState;
 use crate::geometry::Vec3;
 use crate::geometry::overlap;
@@ -33,32 +32,7 @@ impl Pending {
     }
 }
 
-impl ForceLoop<'_> {
-    /// Whether a contact of overlap `h` (m) holds: touching, or a JKR
-    /// contact made before (`continuing`) that has not yet reached its
-    /// separation overlap, for the pair `modulus` (Pa), R* (m) and work of
-    /// adhesion (J/m^2) that `coefficients` gives (only asked for then).
-    /// A JKR contact that is made or broken books the energy of the jump
-    /// between the apart state and the branch in `stats`.
-    #[inline(always)]
-    fn holds(
-        &self,
-        h: f64,
-        continuing: bool,
-        coefficients: impl Fn() -> adhesion::Jkr,
-        stats: &mut ContactStats,
-    ) -> bool {
-        if self.step.laws.adhesion != AdhesionLaw::Jkr {
-            return h > 0.0;
-        }
-        let holds = h > 0.0 || (continuing && h > coefficients().separation_overlap());
-        if holds != continuing {
-            let jkr = coefficients();
-            stats.dissipated += if holds { -jkr.making_energy() } else { jkr.breaking_energy() };
-        }
-        holds
-    }
-
+impl<Law: NormalLaw> ForceLoop<'_, Law> {
     /// The full loop's pair `i`, `j` (pair index `index`), near or in
     /// contact: held for the batch if it holds (gathered and computed when
     /// the batch is full), else timed as a gap.
@@ -82,9 +56,9 @@ impl ForceLoop<'_> {
         let coefficients = || {
             let (mi, mj) = (self.material[i], self.material[j]);
             let reduced_radius = self.radius[i] * self.radius[j] / rsum;
-            adhesion::Jkr { modulus: self.table.modulus(mi, mj), reduced_radius, work: self.table.surface(mi, mj).work }
+            PairSurface { modulus: self.table.modulus(mi, mj), reduced_radius, work: self.table.surface(mi, mj).work }
         };
-        let holds = self.holds(h, continuing, coefficients, stats);
+        let holds = Law::holds(h, continuing, coefficients, &mut stats.dissipated);
         if !holds {
             // Apart, and not a made contact that holds beyond touching.
             if TRACK_GAPS && (h < 0.0 || !continuing) {
@@ -144,7 +118,7 @@ impl ForceLoop<'_> {
     ) {
         let laws = &self.step.laws;
         let batch = &mut pending.batch;
-        batch.compute::<D>(laws, 2.0 * self.step.half_step, self.step.avx2);
+        batch.compute::<D, Law>(laws, 2.0 * self.step.half_step, self.step.avx2);
         // A pair is two touching entries, one from each particle.
         let sides = if WALL { 1 } else { 2 };
         for (k, c) in pending.held[..batch.len()].iter().enumerate() {
@@ -160,7 +134,7 @@ impl ForceLoop<'_> {
             };
             let i = c.i as usize;
             record::<TRACK_GAPS>(&seen, sides, i, stats);
-            if TRACK_GAPS && laws.adhesion == AdhesionLaw::Jkr {
+            if TRACK_GAPS && Law::HOLDS_APART {
                 let linear = normal::linear_measure(out.normal_stiffness, inv_reduced_mass);
                 stats.impact_measure = stats.impact_measure.max(linear);
             }
@@ -197,9 +171,9 @@ impl ForceLoop<'_> {
             let coefficients = || {
                 let (modulus, work) =
                     (self.table.wall_modulus(self.material[i]), self.table.wall_surface(self.material[i]).work);
-                adhesion::Jkr { modulus, reduced_radius: self.radius[i], work }
+                PairSurface { modulus, reduced_radius: self.radius[i], work }
             };
-            let holds = self.holds(-gap, continuing, coefficients, stats);
+            let holds = Law::holds(-gap, continuing, coefficients, &mut stats.dissipated);
             if !holds {
                 if TRACK_GAPS && gap > 0.0 {
                     let t = closing_time(gap, self.speed[i], 0.5 * self.step.horizon.gravity);

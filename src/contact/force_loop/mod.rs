@@ -11,6 +11,7 @@ mod full;
 mod plain;
 
 use super::damping::NormalDamping;
+use super::normal::NormalLaw;
 use super::{ContactStats, Horizon, Laws, PairTable, closing_time};
 use crate::contact_state::ContactState;
 use crate::geometry::Vec3;
@@ -21,6 +22,7 @@ use crate::simd::Avx2;
 use crate::walls::{Domain, Wall};
 use full::Pending;
 use rayon::prelude::*;
+use std::marker::PhantomData;
 
 /// Where the force loop writes.
 pub(super) struct LoopOutput<'a> {
@@ -183,7 +185,7 @@ struct Span<'a> {
 }
 
 /// Everything the force loop reads.
-struct ForceLoop<'a> {
+struct ForceLoop<'a, Law> {
     table: &'a PairTable,
     neighbors: &'a NeighborList,
     walls: &'a [Wall],
@@ -203,9 +205,11 @@ struct ForceLoop<'a> {
     /// Full loop: each particle's [`Motion`] for this step.
     motion: &'a [Motion],
     step: Step<'a>,
+    /// The case's normal law, for which the loop is compiled.
+    law: PhantomData<Law>,
 }
 
-impl ForceLoop<'_> {
+impl<Law: NormalLaw> ForceLoop<'_, Law> {
     /// Velocity of slot `k` as damping laws see it (see [`ContactModel::compute`]).
     #[inline(always)]
     fn predicted<D: NormalDamping>(&self, k: usize) -> Vec3 {
@@ -478,7 +482,7 @@ impl Kinematics<'_> {
     }
 }
 
-pub(super) fn forces<D: NormalDamping, const TRACK_GAPS: bool, const FULL: bool>(
+pub(super) fn forces<D: NormalDamping, const TRACK_GAPS: bool, const FULL: bool, Law: NormalLaw>(
     table: &PairTable,
     p: &mut Particles,
     out: LoopOutput<'_>,
@@ -550,7 +554,7 @@ pub(super) fn forces<D: NormalDamping, const TRACK_GAPS: bool, const FULL: bool>
     }
     let (velocity, inv_mass, material, angular_velocity, inv_inertia) =
         (kinematics.velocity, kinematics.inv_mass, kinematics.material, kinematics.spin, kinematics.inv_inertia);
-    let run = ForceLoop {
+    let run: ForceLoop<'_, Law> = ForceLoop {
         table,
         neighbors,
         walls: &domain.walls,
@@ -567,6 +571,7 @@ pub(super) fn forces<D: NormalDamping, const TRACK_GAPS: bool, const FULL: bool>
         predicted,
         motion,
         step,
+        law: PhantomData,
     };
     let walls = domain.walls.len();
     let stats = if step.parallel {

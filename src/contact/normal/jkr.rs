@@ -1,63 +1,16 @@
-//! Adhesion: the normal force of touching surfaces with work of adhesion w
-//! (J/m^2; w = 2 gamma for like surfaces of surface energy gamma).
-//!
-//! - DMT (Derjaguin, Muller & Toporov, J. Colloid Interface Sci. 53, 1975,
-//!   314-326): the Hertz force less a constant pull 2 pi w R* while the
-//!   bodies overlap; the pull-off force is 2 pi w R*.
-//! - JKR (Johnson, Kendall & Roberts, Proc. R. Soc. A 324, 1971, 301-313):
-//!   with E* = 3E/4 (the paper's modulus E), contact radius a and overlap
-//!   delta = a^2 / R* - sqrt(2 pi w a / E*), the force is
-//!   F = 4 E* a^3 / (3 R*) - sqrt(8 pi w E* a^3). The pull-off force is
-//!   3/2 pi w R*; a contact, once made at delta = 0, holds down to the
-//!   negative overlap delta_c = -a0^2 / (2 6^(1/3) R*), a0^3 = 9 pi w R*^2 / (2 E*).
-//!   LAMMPS's `jkr` normal law is the same model.
-//!
-//! The Coulomb and rolling limits then use |F_ne + 2 F_pulloff|, the
-//! adhesion-corrected load (Thornton 1991; LAMMPS `pair granular`).
+//! JKR adhesion (Johnson, Kendall & Roberts, Proc. R. Soc. A 324, 1971,
+//! 301-313): with E* = 3E/4 (the paper's modulus E), contact radius a and
+//! overlap delta = a^2 / R* - sqrt(2 pi w a / E*), the force is
+//! F = 4 E* a^3 / (3 R*) - sqrt(8 pi w E* a^3). The pull-off force is
+//! 3/2 pi w R*; a contact, once made at delta = 0, holds down to the
+//! negative overlap delta_c = -a0^2 / (2 6^(1/3) R*), a0^3 = 9 pi w R*^2 / (2 E*).
+//! LAMMPS's `jkr` normal law is the same model.
 
+use super::{Lane, NormalLaw, PairSurface, rising_root};
 use std::f64::consts::PI;
 
-/// DMT pull-off force 2 pi w R* (N).
-pub fn dmt_pull_off(work: f64, reduced_radius: f64) -> f64 {
-    2.0 * PI * work * reduced_radius
-}
-
-/// DMT: largest overlap (m) of an undamped impact at closing speed `speed`
-/// (m/s) between bodies of reduced mass `reduced_mass` (kg), with Hertz
-/// stiffness K = `stiffness` (N/m^1.5) and constant pull `pull` (N) while
-/// they overlap: the root of 2/5 K h^(5/2) - pull h = 1/2 m* v^2 past the
-/// minimum of the left side. The pull draws the bodies in beyond Hertz's
-/// peak, so the contact gets stiffer than the impact speed alone says.
-pub fn dmt_peak_overlap(stiffness: f64, pull: f64, reduced_mass: f64, speed: f64) -> f64 {
-    let kinetic = 0.5 * reduced_mass * speed * speed;
-    let excess = |h: f64| 0.4 * stiffness * h * h * h.sqrt() - pull * h - kinetic;
-    let minimum = (pull / stiffness).powf(2.0 / 3.0);
-    let floor = minimum.max(crate::contact::normal::peak_overlap(stiffness, reduced_mass, speed));
-    rising_root(excess, minimum, floor)
-}
-
-/// The root of `f` above `low`, where `f` rises from below zero through
-/// it, by bisection from a bracket found by doubling from `start` (> 0).
-fn rising_root(f: impl Fn(f64) -> f64, low: f64, start: f64) -> f64 {
-    let (mut lo, mut hi) = (low, start.max(low));
-    if !(hi > 0.0 && hi.is_finite()) {
-        return hi;
-    }
-    while f(hi) <= 0.0 && hi.is_finite() {
-        (lo, hi) = (hi, 2.0 * hi);
-    }
-    for _ in 0..200 {
-        let mid = 0.5 * (lo + hi);
-        if mid <= lo || mid >= hi {
-            break;
-        }
-        if f(mid) > 0.0 { hi = mid } else { lo = mid }
-    }
-    hi
-}
-
 /// JKR pull-off force 3/2 pi w R* (N).
-pub fn jkr_pull_off(work: f64, reduced_radius: f64) -> f64 {
+pub fn pull_off(work: f64, reduced_radius: f64) -> f64 {
     1.5 * PI * work * reduced_radius
 }
 
@@ -135,7 +88,7 @@ pub fn force_of_root(s: f64, modulus: f64, inv_radius: f64, b: f64) -> f64 {
 /// The JKR contact of a pair: modulus `modulus` (the paper's E, Pa), R*
 /// (m) and w (J/m^2).
 #[derive(Debug, Clone, Copy)]
-pub struct Jkr {
+pub struct JkrContact {
     /// E = 4/3 E*, Pa.
     pub modulus: f64,
     /// R*, m.
@@ -144,7 +97,12 @@ pub struct Jkr {
     pub work: f64,
 }
 
-impl Jkr {
+impl JkrContact {
+    /// The JKR contact of a pair.
+    pub fn of(pair: &PairSurface) -> JkrContact {
+        JkrContact { modulus: pair.modulus, reduced_radius: pair.reduced_radius, work: pair.work }
+    }
+
     /// sqrt(2 pi w / E*), m^(1/2).
     fn c(&self) -> f64 {
         (8.0 * PI * self.work / (3.0 * self.modulus)).sqrt()
@@ -163,7 +121,7 @@ impl Jkr {
         self.contact_radius_near(h, 0.0)
     }
 
-    /// [`Jkr::contact_radius`] from a nearby radius `guess` (m; 0: none),
+    /// [`JkrContact::contact_radius`] from a nearby radius `guess` (m; 0: none),
     /// such as the contact's at the previous step: Newton from a start left
     /// of the root overshoots once to the right, then falls monotonically.
     pub fn contact_radius_near(&self, h: f64, guess: f64) -> f64 {
@@ -256,12 +214,55 @@ impl Jkr {
     }
 }
 
+/// The JKR law: a made contact holds down to its separation overlap, its
+/// contact radius solved by Newton and carried from step to step.
+#[derive(Debug, Clone, Copy)]
+pub struct Jkr;
+
+impl NormalLaw for Jkr {
+    const NAME: Option<&'static str> = Some("JKR adhesion");
+    const ADHESIVE: bool = true;
+    const HOLDS_APART: bool = true;
+
+    #[inline(always)]
+    fn lane(c: &Lane) -> (f64, f64, f64) {
+        let force = force_of_root(c.root, c.modulus, c.inv_radius, c.jkr_b);
+        (force, c.root * c.root, pull_off(c.work, c.reduced_radius))
+    }
+
+    #[inline(always)]
+    fn holds(h: f64, continuing: bool, pair: impl Fn() -> PairSurface, dissipated: &mut f64) -> bool {
+        let contact = || JkrContact::of(&pair());
+        let holds = h > 0.0 || (continuing && h > contact().separation_overlap());
+        if holds != continuing {
+            let jkr = contact();
+            *dissipated += if holds { -jkr.making_energy() } else { jkr.breaking_energy() };
+        }
+        holds
+    }
+
+    fn separation_distance(pair: &PairSurface) -> f64 {
+        -JkrContact::of(pair).separation_overlap()
+    }
+
+    fn stored(pair: &PairSurface, h: f64, contact_root: Option<f64>) -> (f64, f64, Option<f64>) {
+        let jkr = JkrContact::of(pair);
+        let a = contact_root.map_or_else(|| jkr.contact_radius(h), |root| root * root);
+        (jkr.potential(a), jkr.force(a), Some(a))
+    }
+
+    fn collision_time(pair: &PairSurface, reduced_mass: f64, speed: f64) -> f64 {
+        let spring = 1.5 * pair.modulus * JkrContact::of(pair).peak_radius(reduced_mass, speed);
+        PI * (reduced_mass / spring).sqrt()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    fn contact() -> Jkr {
-        Jkr { modulus: 4.0e7, reduced_radius: 2.5e-5, work: 0.05 }
+    fn contact() -> JkrContact {
+        JkrContact { modulus: 4.0e7, reduced_radius: 2.5e-5, work: 0.05 }
     }
 
     /// The Newton solve inverts delta(a) on the stable branch, and without
@@ -278,7 +279,7 @@ mod tests {
                 assert!((near / a - 1.0).abs() < 1e-12, "h = {h:e} from {guess:e}");
             }
         }
-        let hertz = Jkr { work: 0.0, ..jkr };
+        let hertz = JkrContact { work: 0.0, ..jkr };
         let h: f64 = 1e-7;
         let expected = hertz.modulus * hertz.reduced_radius.sqrt() * h.powf(1.5);
         assert!((hertz.force(hertz.contact_radius(h)) / expected - 1.0).abs() < 1e-12);
@@ -295,33 +296,10 @@ mod tests {
             .map(|k| a_break + (a0 - a_break) * k as f64 / 200_000.0)
             .map(|a| jkr.force(a))
             .fold(f64::INFINITY, f64::min);
-        let pull_off = jkr_pull_off(jkr.work, jkr.reduced_radius);
+        let pull_off = pull_off(jkr.work, jkr.reduced_radius);
         assert!((min / -pull_off - 1.0).abs() < 1e-8, "{min:e} vs {pull_off:e}");
         assert!((jkr.force(a0)).abs() < 1e-12 * pull_off);
         assert!(jkr.overlap(a_break) < 0.0 && (jkr.overlap(a_break) / jkr.separation_overlap() - 1.0).abs() < 1e-12);
-    }
-
-    /// The DMT peak balances the impact's energy (to 1e-12 of the larger of
-    /// the kinetic energy and the pull's work, the terms that cancel).
-    /// Without pull it is Hertz's peak; at zero speed it is the root of
-    /// 2/5 K h^(3/2) = pull, (5 pull / 2K)^(2/3).
-    #[test]
-    fn dmt_peak_overlap_balances_the_impact_energy() {
-        let (stiffness, mass) = (2.2e8, 6.5e-13);
-        let pull = dmt_pull_off(1e-2, 2.5e-6);
-        for speed in [1e-5, 1.4e-4, 1e-2] {
-            let h = dmt_peak_overlap(stiffness, pull, mass, speed);
-            let kinetic = 0.5 * mass * speed * speed;
-            let balance = 0.4 * stiffness * h.powf(2.5) - pull * h - kinetic;
-            let scale = kinetic.max(pull * h);
-            assert!(balance.abs() < 1e-12 * scale, "v = {speed:e}: off by {balance:e} J of {scale:e} J");
-            let hertz = crate::contact::normal::peak_overlap(stiffness, mass, speed);
-            assert!(h > hertz);
-            let without = dmt_peak_overlap(stiffness, 0.0, mass, speed);
-            assert!((without / hertz - 1.0).abs() < 1e-12, "v = {speed:e}");
-        }
-        let at_rest = dmt_peak_overlap(stiffness, pull, mass, 0.0);
-        assert!((at_rest / (2.5 * pull / stiffness).powf(2.0 / 3.0) - 1.0).abs() < 1e-12);
     }
 
     /// The JKR peak radius: the trapezoid integral of F over the overlap

@@ -6,6 +6,29 @@
 //! modulus of the case file; the textbook form F = 4/3 E* sqrt(R*) h^(3/2)
 //! has E = 4/3 E*, E* = [(1 - nu_i^2)/E_i + (1 - nu_j^2)/E_j]^-1.
 
+use super::{Lane, NormalLaw, PairSurface};
+
+/// The Hertz law alone.
+#[derive(Debug, Clone, Copy)]
+pub struct Hertz;
+
+impl NormalLaw for Hertz {
+    const NAME: Option<&'static str> = None;
+    const ADHESIVE: bool = false;
+    const HOLDS_APART: bool = false;
+
+    #[inline(always)]
+    fn lane(c: &Lane) -> (f64, f64, f64) {
+        (force(c.stiffness, c.overlap, c.sqrt_overlap), c.sqrt_radius * c.sqrt_overlap, 0.0)
+    }
+
+    fn stored(pair: &PairSurface, h: f64, _contact_root: Option<f64>) -> (f64, f64, Option<f64>) {
+        let stiffness = stiffness(pair.modulus, pair.reduced_radius);
+        let h_plus = h.max(0.0);
+        (energy(stiffness, h_plus), force(stiffness, h_plus, h_plus.sqrt()), None)
+    }
+}
+
 /// Dimensionless Hertz collision-time factor: t_c = 2.9432 h_max / v, with
 /// 2.9432 = 2 B(2/5, 1/2) / (5/2) (time in contact of an undamped impact).
 pub const COLLISION_TIME_FACTOR: f64 = 2.943_21;
