@@ -1,5 +1,5 @@
 //! Throughput of the LAMMPS peer scene (`cases/settle_big.toml`, after
-//! `shared/peers/lammps/settle_big.in`): particle-steps per second per
+//! `benches/settle_big_lammps.in`): particle-steps per second per
 //! 20,000-step segment, on 1 and 2 threads, and where each segment's wall
 //! time went (the simulation's sampled stage counters).
 //!

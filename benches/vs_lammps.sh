@@ -5,15 +5,14 @@
 # run's Mpart-steps/s and, per segment, the median over the rounds of each
 # round's sedem / LAMMPS ratio.
 #   bash benches/vs_lammps.sh [10k|100k] [rounds]
-# Needs Debian's lammps (apt-get install -y lammps python3-numpy) and the
-# peer scripts in ../shared/peers/lammps.
+# Needs Debian's lammps (apt-get install -y lammps python3-numpy); the LAMMPS
+# input is benches/settle_big_lammps.in, its log parser benches/lammps_parse.py.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 size=${1:-10k}
 rounds=${2:-3}
 peer=$(mktemp -d)
-cp -r ../shared/peers/lammps/. "$peer"
-chmod -R u+w "$peer"
+cp benches/settle_big_lammps.in benches/lammps_parse.py "$peer"
 mkdir -p "$peer/out"
 case $size in
   100k) dims="-var nx 100 -var ny 40 -var nz 25"; seg=1 ;;
@@ -23,16 +22,16 @@ cargo build --release --bench throughput >/dev/null 2>&1 || cargo bench --no-run
 for round in $(seq "$rounds"); do
   for np in 1 2; do
     if [ "$np" = 1 ]; then
-      (cd "$peer" && lmp -in settle_big.in $dims -var nsteps 20000 -var nseg $seg -log "out/log.$round.${np}p" -screen none)
+      (cd "$peer" && lmp -in settle_big_lammps.in $dims -var nsteps 20000 -var nseg $seg -log "out/log.$round.${np}p" -screen none)
     else
-      (cd "$peer" && mpirun --allow-run-as-root -np 2 lmp -in settle_big.in $dims -var nsteps 20000 -var nseg $seg \
+      (cd "$peer" && mpirun --allow-run-as-root -np 2 lmp -in settle_big_lammps.in $dims -var nsteps 20000 -var nseg $seg \
         -log "out/log.$round.${np}p" -screen none)
     fi
     cargo bench --bench throughput -- "$size" "$seg" "$np" 2>/dev/null | grep -E '^ +[0-9]' > "$peer/out/sedem.$round.$np"
   done
 done
 echo "LAMMPS:"
-/usr/bin/python3 "$peer/bench_parse.py" "$peer"/out/log.*p | tee "$peer/out/lammps.txt"
+/usr/bin/python3 "$peer/lammps_parse.py" "$peer"/out/log.*p | tee "$peer/out/lammps.txt"
 echo "sedem (N threads seg steps wall Mpart-steps/s contacts):"
 cat "$peer"/out/sedem.*
 /usr/bin/python3 - "$peer/out" "$rounds" <<'EOF'
