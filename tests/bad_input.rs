@@ -3,6 +3,7 @@
 //! says how to fix it. Each test writes a small case into its own temporary
 //! folder and runs the built binary on it.
 
+use crate::common;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -50,10 +51,9 @@ base = [5.0e-4, 5.0e-4, 1.0e-4]
 spacing = 2.0e-4
 count = 10"#;
 
-/// `BASE` with its first `from` replaced by `to` (which must be there).
+/// `BASE` with `from` replaced by `to` (which must be there).
 fn edit(from: &str, to: &str) -> String {
-    assert!(BASE.contains(from), "the base case has no `{from}`");
-    BASE.replacen(from, to, 1)
+    common::edit(BASE, from, to)
 }
 
 /// `BASE` with an explicit block of 0.1 mm particles at `positions`.
@@ -408,7 +408,7 @@ fn skin_shorter_than_the_jkr_reach_is_refused_with_key_and_fix() {
     let adhesive = edit("modulus = 1.0e11", "modulus = 1.0e11\nwork_of_adhesion = 0.05");
     let text = format!(
         "{}\n[contact]\nadhesion = \"jkr\"\n",
-        adhesive.replacen("time_step = \"auto\"", "time_step = \"auto\"\nneighbor_skin = 1.0e-6", 1)
+        common::edit(&adhesive, "time_step = \"auto\"", "time_step = \"auto\"\nneighbor_skin = 1.0e-6")
     );
     assert_run_refused("skin_shorter_than_the_jkr_reach", &text, &["run.neighbor_skin", "JKR separation distance"]);
 }

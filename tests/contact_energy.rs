@@ -3,14 +3,10 @@
 //! balance (kinetic + potential + stored in the contacts + dissipated by
 //! drag and by the contact laws) holds over a whole run.
 
+use crate::common::simulation;
 use sedem::case::Case;
 use sedem::diagnostics;
-use sedem::simulation::{RunOptions, Simulation};
-
-fn simulation(text: &str) -> Simulation {
-    let case = Case::parse(text, "energy").expect("valid case");
-    Simulation::new(&case, RunOptions::default()).expect("valid start")
-}
+use sedem::simulation::Simulation;
 
 /// Diameter of the spheres, m.
 const D: f64 = 1.0e-3;

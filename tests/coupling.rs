@@ -1,14 +1,9 @@
 //! The coupled fluid grid against exact and published answers. Each test
 //! states its tolerance and why.
 
-use sedem::case::Case;
-use sedem::simulation::{RunOptions, Simulation};
+use crate::common::{edit, simulation};
+use sedem::simulation::Simulation;
 use sedem::verify::coupling;
-
-fn simulation(text: &str) -> Simulation {
-    let case = Case::parse(text, "test").expect("valid case");
-    Simulation::new(&case, RunOptions::default()).expect("valid start")
-}
 
 /// Within 5 % of Stokes–Hasimoto at cells of 3, 4 and 6 diameters (the
 /// issue's bar; measured ~0.2 %), thanks to the self-induced velocity
@@ -189,15 +184,15 @@ fn no_coupling_recovers_the_decoupled_model_exactly() {
     }
     assert_eq!(now.lines().count(), reference.lines().count());
 
-    let coupled =
+    let shipped =
         std::fs::read_to_string(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/sedimentation.toml"))
-            .expect("the sedimentation case")
-            .replace("end_time = ", "end_time = 0.002 # ")
-            .replace("output_interval = ", "output_interval = 0.001 # ");
+            .expect("the sedimentation case");
+    let coupled =
+        edit(&edit(&shipped, "end_time = ", "end_time = 0.002 # "), "output_interval = ", "output_interval = 0.001 # ");
     let flagged = dir.join("coupled.toml");
     std::fs::write(&flagged, &coupled).expect("write");
     let decoupled = dir.join("decoupled.toml");
-    std::fs::write(&decoupled, coupled.replace("coupling = true", "coupling = false")).expect("write");
+    std::fs::write(&decoupled, edit(&coupled, "coupling = true", "coupling = false")).expect("write");
     assert_eq!(run(&flagged, "flagged", true), run(&decoupled, "decoupled", false));
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -282,8 +277,7 @@ fn constant_pressure_filtration_finds_the_constant_rate_flow() {
     let medium = fluid.medium_pressure_drop(2, 0);
     println!("constant rate {speed:e} m/s: inflow pressure {pressure:.4e} Pa, medium {medium:.4e} Pa");
     let pressure_case =
-        rate_case.replace(&format!("inflow_velocity = {speed:e}"), &format!("inflow_pressure = {pressure:e}"));
-    assert_ne!(pressure_case, rate_case);
+        edit(&rate_case, &format!("inflow_velocity = {speed:e}"), &format!("inflow_pressure = {pressure:e}"));
     let mut sim = simulation(&pressure_case);
     let start = sim.fluid.as_ref().expect("coupled").inflow_speed();
     sim.advance_to(0.01).expect("stable");

@@ -2,9 +2,8 @@
 //! carries, places particles without overlap, and grows the cake beyond
 //! the initial load.
 
-use sedem::case::Case;
+use crate::common::{edit, simulation};
 use sedem::diagnostics;
-use sedem::simulation::{RunOptions, Simulation};
 
 /// A laterally periodic box of 0.4 mm x 0.4 mm x 1 mm on a filter medium:
 /// 100 spheres of 50 um at the start, a feed of `solid_fraction` with an
@@ -69,8 +68,7 @@ fn volume(d: f64) -> f64 {
 /// cake within 20 % of the mass ratio.
 #[test]
 fn feed_brings_its_solid_and_grows_the_cake() {
-    let case = Case::parse(&feed_case(false, 0.05, 0.15, 0.7), "feed").expect("valid case");
-    let mut sim = Simulation::new(&case, RunOptions::default()).expect("valid start");
+    let mut sim = simulation(&feed_case(false, 0.05, 0.15, 0.7));
     sim.advance_to(0.3).expect("stable");
     // The initial load alone: settled on the medium by now, and the first
     // fed spheres (in at 0.95 mm, falling at 2 mm/s) have not reached it.
@@ -105,8 +103,7 @@ fn feed_brings_its_solid_and_grows_the_cake() {
 fn a_full_slab_makes_the_feed_wait() {
     // Solid fraction 0.3 at 5.6 mm/s entry, in still fluid where the
     // spheres slow to 2 mm/s: the slab fills faster than it clears.
-    let case = Case::parse(&feed_case(false, 0.3, 1.0, 0.1), "feed").expect("valid case");
-    let mut sim = Simulation::new(&case, RunOptions::default()).expect("valid start");
+    let mut sim = simulation(&feed_case(false, 0.3, 1.0, 0.1));
     sim.advance_to(0.1).expect("stable");
     let feed = sim.feed.as_ref().expect("the case feeds");
     let owed = feed.owed_volume();
@@ -123,10 +120,9 @@ fn a_full_slab_makes_the_feed_wait() {
 /// keep their springs through them.
 #[test]
 fn the_feed_carries_the_contact_history() {
-    let text = feed_case(false, 0.05, 0.15, 0.3).replace("restitution = 0.3", "restitution = 0.3\nfriction = 0.5")
+    let text = edit(&feed_case(false, 0.05, 0.15, 0.3), "restitution = 0.3", "restitution = 0.3\nfriction = 0.5")
         + "[contact]\ntangential = \"mindlin\"\n";
-    let case = Case::parse(&text, "feed").expect("valid case");
-    let mut sim = Simulation::new(&case, RunOptions::default()).expect("valid start");
+    let mut sim = simulation(&text);
     sim.advance_to(0.3).expect("stable");
     let feed = sim.feed.as_ref().expect("the case feeds");
     assert!(feed.fed > 10, "only {} fed", feed.fed);

@@ -6,6 +6,7 @@
 //! xarray and netCDF4 (`.ci/run` installs them); without them these tests
 //! fail, naming what is missing.
 
+use crate::common::edit;
 use sedem::case::Case;
 use sedem::layer::LayerDiagnostics;
 use sedem::output::{self, FieldsWriter};
@@ -207,7 +208,7 @@ fn a_run_that_fails_mid_way_leaves_a_valid_file() {
     let dir = scratch("failure");
     // A modulus far too low for the load: the bed's overlaps run away once
     // the particles have landed, after the first outputs.
-    let text = FILTRATION.replace("modulus = 1.0e5", "modulus = 3.0").replace("end_time = 0.02", "end_time = 0.5");
+    let text = edit(&edit(FILTRATION, "modulus = 1.0e5", "modulus = 3.0"), "end_time = 0.02", "end_time = 0.5");
     let case = dir.join("soft.toml");
     std::fs::write(&case, text).expect("write case");
     let out = dir.join("out");
@@ -227,7 +228,7 @@ fn a_run_that_fails_mid_way_leaves_a_valid_file() {
 fn an_interrupt_closes_the_files_cleanly() {
     let dir = scratch("interrupt");
     let case = dir.join("long.toml");
-    std::fs::write(&case, FILTRATION.replace("end_time = 0.02", "end_time = 100.0")).expect("write case");
+    std::fs::write(&case, edit(FILTRATION, "end_time = 0.02", "end_time = 100.0")).expect("write case");
     let out = dir.join("out");
     let mut child = Command::new(env!("CARGO_BIN_EXE_sedem"))
         .args(["run", case.to_str().expect("utf-8"), "--out", out.to_str().expect("utf-8"), "--quiet"])

@@ -2,6 +2,7 @@
 //! friction, rolling resistance, adhesion, angular momentum. Each test
 //! states its tolerance and where the residual comes from.
 
+use crate::common::simulation;
 use sedem::case::Case;
 use sedem::contact::adhesion::{self, Jkr};
 use sedem::particles::Vec3;
@@ -10,11 +11,6 @@ use sedem::simulation::{RunOptions, Simulation};
 /// Radius of the spheres on the floor, m.
 const R: f64 = 5e-4;
 const G: f64 = 9.81;
-
-fn simulation(text: &str) -> Simulation {
-    let case = Case::parse(text, "test").expect("valid case");
-    Simulation::new(&case, RunOptions::default()).expect("valid start")
-}
 
 /// One glass sphere of radius R touching the floor of a box periodic in x
 /// and y, under `gravity`, with `velocity` and `spin`, the material's extra

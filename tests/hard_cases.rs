@@ -2,6 +2,7 @@
 //! blow-up, keep every particle, and keep overlaps small; its invariants
 //! (largest overlap, energy balance) are printed.
 
+use crate::common::{edit, simulation_with};
 use sedem::case::Case;
 use sedem::diagnostics;
 use sedem::simulation::{RunOptions, Simulation};
@@ -272,7 +273,7 @@ fn flow_through_a_packed_bed_at_porosity_036_is_stable() {
             z = origin + 2.0 * d
         )
     };
-    let text = coupled_box(
+    let glass_only = coupled_box(
         side,
         16.0 * a,
         &format!("{}\n[[particles]]\n{}", block(0.25 * a), block(0.75 * a)),
@@ -280,8 +281,12 @@ fn flow_through_a_packed_bed_at_porosity_036_is_stable() {
          \"outflow\"\nz_max = \"inflow\"",
         0.01,
         0.001,
-    )
-    .replace("[[material]]\nname = \"glass\"", "[[material]]\nname = \"fixed\"\ndensity = 2500.0\nmodulus = 1.0e7\nfixed = true\n\n[[material]]\nname = \"glass\"");
+    );
+    let text = edit(
+        &glass_only,
+        "[[material]]\nname = \"glass\"",
+        "[[material]]\nname = \"fixed\"\ndensity = 2500.0\nmodulus = 1.0e7\nfixed = true\n\n[[material]]\nname = \"glass\"",
+    );
     let sim = run_coupled_stably(&text, 1.0);
     let fluid = sim.fluid.as_ref().expect("coupled");
     let eps_min = fluid.porosity.iter().fold(1.0f64, |m, &e| m.min(e));
@@ -391,8 +396,7 @@ output_interval = 0.05
         o = 0.5 * a
     );
     let v_t = 1500.0 * 9.81 * d * d / (18.0 * 1.0e-3);
-    let case = Case::parse(&text, "bed").expect("valid case");
-    let mut sim = Simulation::new(&case, RunOptions { parallel: true, ..Default::default() }).expect("valid start");
+    let mut sim = simulation_with(&text, RunOptions { parallel: true, ..Default::default() });
     let dt = sim.fluid.as_ref().expect("coupled").settings.time_step;
     let (mut fluid_late, mut particles_late) = (0.0f64, 0.0f64);
     while sim.time < 0.3 - 1e-9 {

@@ -1,9 +1,9 @@
 //! Contact history across neighbour-list rebuilds that remove or add
 //! particles: every surviving contact keeps its own springs, to the bit.
 
-use sedem::case::Case;
+use crate::common::simulation;
 use sedem::contact::history::ContactState;
-use sedem::simulation::{RunOptions, Simulation};
+use sedem::simulation::Simulation;
 
 /// Diameter of the spheres, m: a power of two, so that centres one
 /// diameter apart touch exactly (the start may not overlap).
@@ -59,8 +59,7 @@ output_interval = 0.01
         velocities.join(", "),
         spins.join(", ")
     );
-    let case = Case::parse(&text, "column").expect("valid case");
-    Simulation::new(&case, RunOptions::default()).expect("valid start")
+    simulation(&text)
 }
 
 /// The touching contacts as (lower id, higher id, state seen from the

@@ -2,9 +2,8 @@
 //! frictionless bed packs at random close packing, and its fine porosity
 //! profile shows the wall oscillation at the medium.
 
-use sedem::case::Case;
+use crate::common::simulation;
 use sedem::layer::LayerState;
-use sedem::simulation::{RunOptions, Simulation};
 
 const D: f64 = 5.0e-5;
 
@@ -50,8 +49,7 @@ output_interval = {interval}
 "#,
         interval = time / 3.0
     );
-    let case = Case::parse(&text, "bed").expect("valid case");
-    let mut sim = Simulation::new(&case, RunOptions::default()).expect("valid start");
+    let mut sim = simulation(&text);
     sim.advance_to(time).expect("stable");
     sim.measure_layer().expect("layer")
 }

@@ -1,16 +1,10 @@
 //! Physics checks against exact answers. Each test states its tolerance
 //! and why.
 
-use sedem::case::Case;
+use crate::common::simulation;
 use sedem::contact::normal;
 use sedem::diagnostics;
-use sedem::simulation::{RunOptions, Simulation};
 use sedem::verify::column::{self, ColumnPhysics};
-
-fn simulation(text: &str) -> Simulation {
-    let case = Case::parse(text, "test").expect("valid case");
-    Simulation::new(&case, RunOptions::default()).expect("valid start")
-}
 
 /// A box from the origin to `[side, side, 1 mm]` (m), periodic in x and y,
 /// in water (decoupled): the case text before its materials.

@@ -2,9 +2,8 @@
 //! sits at the Hertz overlap of its wall pair modulus. Each test states its
 //! tolerance and why.
 
-use sedem::case::Case;
+use crate::common::simulation;
 use sedem::diagnostics;
-use sedem::simulation::{RunOptions, Simulation};
 use std::f64::consts::PI;
 
 /// Radius (m), density (kg/m^3), effective modulus (Pa) of the sphere, |g|.
@@ -41,8 +40,7 @@ output_interval = 0.01
 "#,
         2.0 * RADIUS
     );
-    let case = Case::parse(&text, "test").expect("valid case");
-    let mut sim = Simulation::new(&case, RunOptions::default()).expect("valid start");
+    let mut sim = simulation(&text);
     sim.advance_to(0.2).expect("stable");
     let rest = sim.at_rest_since().expect("the sphere comes to rest");
     let snap = diagnostics::measure(&sim);

@@ -1,0 +1,39 @@
+//! Helpers shared by the test modules: starting a simulation from a case
+//! text, and editing a case text with a check that the edit took.
+
+use sedem::case::Case;
+use sedem::simulation::{RunOptions, Simulation};
+
+/// The simulation of the case `text`, with the default run options
+/// (serial, the case's own step, coupling as the case says).
+pub fn simulation(text: &str) -> Simulation {
+    simulation_with(text, RunOptions::default())
+}
+
+/// The simulation of the case `text` with the run options `options`.
+pub fn simulation_with(text: &str, options: RunOptions) -> Simulation {
+    let case = Case::parse(text, "test").unwrap_or_else(|e| panic!("the test's case is refused: {e}"));
+    Simulation::new(&case, options).unwrap_or_else(|e| panic!("the test's case does not start: {e}"))
+}
+
+/// `text` with every occurrence of `from` replaced by `to`. Panics if
+/// `from` does not occur: an edit that matches nothing would leave the case
+/// as it was and let the test check something else than it says.
+#[track_caller]
+pub fn edit(text: &str, from: &str, to: &str) -> String {
+    assert!(text.contains(from), "the case text has no `{from}` to replace with `{to}`:\n{text}");
+    text.replace(from, to)
+}
+
+/// An edit whose pattern is missing stops the test that asked for it.
+#[test]
+#[should_panic(expected = "the case text has no `viscosity = 2.0`")]
+fn an_edit_that_matches_nothing_panics() {
+    edit("[fluid]\nviscosity = 1.0e-3\n", "viscosity = 2.0", "viscosity = 3.0");
+}
+
+/// An edit replaces every occurrence, as `str::replace` does.
+#[test]
+fn an_edit_replaces_every_occurrence() {
+    assert_eq!(edit("a = 1\nb = 1\n", "= 1", "= 2"), "a = 2\nb = 2\n");
+}
