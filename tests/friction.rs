@@ -4,7 +4,7 @@
 
 use crate::common::simulation;
 use sedem::case::Case;
-use sedem::contact::adhesion::{self, Jkr};
+use sedem::contact::adhesion::Jkr;
 use sedem::particles::Vec3;
 use sedem::simulation::{RunOptions, Simulation};
 
@@ -274,15 +274,22 @@ fn holds(law: &str, load: f64) -> bool {
     centre(&sim).z < r + 1e-6
 }
 
-/// A body force of 0.99 of the analytic pull-off force (DMT 2 pi w R*, JKR
-/// 3/2 pi w R*, R* = r on a wall) leaves the sphere attached, 1.01 of it
-/// pulls it off: the pull-off force is met within 1 %. The motion is
-/// overdamped by drag (tau = 3.5e-7 s), so the load is applied without
-/// overshoot.
+/// A body force of 0.99 of the analytic pull-off force leaves the sphere
+/// attached, 1.01 of it pulls it off: the pull-off force is met within 1 %.
+/// The references are written here from the theories, not taken from
+/// `contact::adhesion`: DMT (Derjaguin, Muller & Toporov 1975) 2 pi w R*,
+/// JKR (Johnson, Kendall & Roberts 1971) 3/2 pi w R*, with the reduced
+/// radius R* = r r_w / (r + r_w) -> r against a flat wall (r_w infinite).
+/// The motion is overdamped by drag (tau = 3.5e-7 s), so the load is
+/// applied without overshoot.
 #[test]
 fn pull_off_force_matches_dmt_and_jkr() {
+    use std::f64::consts::PI;
     let (r, work) = (2.5e-5, 0.05);
-    for (law, pull_off) in [("dmt", adhesion::dmt_pull_off(work, r)), ("jkr", adhesion::jkr_pull_off(work, r))] {
+    let reduced_radius = r;
+    let dmt = 2.0 * PI * work * reduced_radius;
+    let jkr = 1.5 * PI * work * reduced_radius;
+    for (law, pull_off) in [("dmt", dmt), ("jkr", jkr)] {
         let below = holds(law, 0.99 * pull_off);
         let above = holds(law, 1.01 * pull_off);
         println!("{law}: pull-off {pull_off:.4e} N; holds at 0.99: {below}, at 1.01: {above}");
