@@ -382,7 +382,7 @@ fn verify_column(dt: Option<f64>, sweep: bool) -> ExitCode {
         }
         Err(e) => return report(e),
     }
-    match column::bounce(50, column::BOUNCE_STEPS_PER_COLLISION) {
+    match column::bounce_table(50) {
         Ok(t) => {
             println!("{t}");
             ok &= t.passes();

@@ -38,11 +38,12 @@ fn column_matches_exact_equilibrium_and_landing_times() {
     }
 }
 
-/// mu = 0: the apex after 50 bounces equals the first within 1e-6
-/// (velocity Verlet is symplectic; between contacts the flight is exact).
+/// mu = 0: at 200 steps per collision the first apex equals the release
+/// height and every apex of 50 bounces the first within 1e-6 (velocity
+/// Verlet is symplectic; between contacts the flight is exact).
 #[test]
 fn inviscid_bounce_keeps_its_apex_height() {
-    let table = column::bounce(50, column::BOUNCE_STEPS_PER_COLLISION).expect("bounce runs");
+    let table = column::bounce_table(50).expect("bounce runs");
     println!("{table}");
     assert!(table.passes());
 }

@@ -1,7 +1,7 @@
 //! The seed paper's column (`cases/column.toml`) against exact answers:
 //! equilibrium overlaps, landing times, and the inviscid bounce.
 
-use super::{Check, Table};
+use super::{Check, Table, edit};
 use crate::case::{Case, CaseError};
 use crate::contact::normal;
 use crate::diagnostics;
@@ -47,12 +47,14 @@ pub const FIRST_LANDING_TOLERANCE: f64 = 1e-6;
 /// Tolerance of later landings against the perfectly inelastic estimate,
 /// which ignores that the stack below still bounces.
 pub const LATER_LANDING_TOLERANCE: f64 = 5e-3;
-/// Tolerance on the apex height after 50 inviscid bounces.
+/// Tolerance on every apex height over 50 inviscid bounces, relative to
+/// the first apex (and on the first apex against the release height).
 pub const BOUNCE_TOLERANCE: f64 = 1e-6;
 /// Steps per collision for the bounce check: velocity Verlet's energy error
 /// per Hertz impact falls steeply with the step (10 bounces: 4e-5 at 40
 /// steps, 5e-6 at 80, 1e-7 at 160, 1e-9 at 320), and 1e-6 over 50 bounces
-/// needs about 200.
+/// needs about 200 (the apex of 50 farthest from the first: 6.8e-5 at the
+/// default 40, 2.2e-7 at 200).
 pub const BOUNCE_STEPS_PER_COLLISION: f64 = 200.0;
 
 /// Physical figures of the paper's particles.
@@ -137,14 +139,14 @@ pub fn run_column(dt: Option<f64>) -> Result<ColumnRun, VerifyError> {
         quantity: "floor contact h/d".into(),
         analytic: phys.equilibrium_overlap(0) / d,
         simulated: overlap_of(0, None) / d,
-        tolerance: OVERLAP_TOLERANCE,
+        tolerance: Some(OVERLAP_TOLERANCE),
     });
     for k in 1..10u32 {
         checks.push(Check {
             quantity: format!("pair {}-{} h/d", k - 1, k),
             analytic: phys.equilibrium_overlap(k as usize) / d,
             simulated: overlap_of(k - 1, Some(k)) / d,
-            tolerance: OVERLAP_TOLERANCE,
+            tolerance: Some(OVERLAP_TOLERANCE),
         });
     }
     let max_overlap_error = checks.iter().fold(0.0f64, |m, c| m.max(c.relative_error()));
@@ -162,7 +164,7 @@ pub fn run_column(dt: Option<f64>) -> Result<ColumnRun, VerifyError> {
             },
             analytic: phys.fall_time(fall),
             simulated: landed,
-            tolerance: if k == 0 { FIRST_LANDING_TOLERANCE } else { LATER_LANDING_TOLERANCE },
+            tolerance: Some(if k == 0 { FIRST_LANDING_TOLERANCE } else { LATER_LANDING_TOLERANCE }),
         });
     }
     let first_landing_error = checks[10].relative_error();
@@ -178,24 +180,59 @@ pub fn run_column(dt: Option<f64>) -> Result<ColumnRun, VerifyError> {
     Ok(ColumnRun { table, steps: sim.steps, wall, max_overlap_error, first_landing_error })
 }
 
-/// The inviscid check: one paper particle released 0.05 mm above the floor
-/// with mu = 0 bounces elastically; the apex after `bounces` bounces must
-/// equal the first apex. Apexes are exact: between contacts the flight is
-/// integrated exactly, so z + v_z^2 / 2g right after separation is the apex.
-pub fn bounce(bounces: usize, steps_per_collision: f64) -> Result<Table, VerifyError> {
-    let case_text = COLUMN_CASE
-        .replace("time_step = \"auto\"", &format!("time_step = \"auto\"\nsteps_per_collision = {steps_per_collision}"))
-        .replace("viscosity = 1.0e-3", "viscosity = 0.0")
-        .replace("count = 10", "count = 1")
-        .replace("positions = true", "positions = false")
-        .replace("contacts = true", "contacts = false");
+/// One particle of the paper's column released 0.05 mm above the floor
+/// with mu = 0 (no drag) bouncing elastically, and the apex of each bounce.
+#[derive(Debug, Clone)]
+pub struct Bounce {
+    /// Steps per Hertz collision time of the automatic step.
+    pub steps_per_collision: f64,
+    /// Steps taken.
+    pub steps: u64,
+    /// Release height of the centre, m.
+    pub release: f64,
+    /// Apex height of the centre after each bounce, m, in order.
+    pub apexes: Vec<f64>,
+}
+
+impl Bounce {
+    /// The bounce k (1-based) whose apex lies farthest from the first, and
+    /// apex k / apex 1 there: 1 for an exact energy balance.
+    pub fn largest_drift(&self) -> (usize, f64) {
+        let first = self.apexes[0];
+        let (k, apex) =
+            self.apexes.iter().enumerate().fold((0, first), |(k, a), (j, &b)| {
+                if (b - first).abs() > (a - first).abs() { (j, b) } else { (k, a) }
+            });
+        (k + 1, apex / first)
+    }
+}
+
+/// The inviscid bounce: one paper particle released 0.05 mm above the
+/// floor with mu = 0, run for `bounces` bounces at `steps_per_collision`
+/// (None: the case's default). Apexes are exact: between contacts the
+/// flight is integrated exactly, so z + v_z^2 / 2g right after separation
+/// is the apex.
+pub fn bounce(bounces: usize, steps_per_collision: Option<f64>) -> Result<Bounce, VerifyError> {
+    let mut case_text = COLUMN_CASE.to_string();
+    if let Some(steps) = steps_per_collision {
+        let auto = "time_step = \"auto\"";
+        case_text = edit(&case_text, auto, &format!("{auto}\nsteps_per_collision = {steps}"));
+    }
+    for (from, to) in [
+        ("viscosity = 1.0e-3", "viscosity = 0.0"),
+        ("count = 10", "count = 1"),
+        ("positions = true", "positions = false"),
+        ("contacts = true", "contacts = false"),
+    ] {
+        case_text = edit(&case_text, from, to);
+    }
     let case = Case::parse(&case_text, "bounce")?;
     let mut sim = Simulation::new(&case, RunOptions::default())?;
     let g = ColumnPhysics::paper().gravity;
-    let start = sim.particles.position[0].z;
-    let mut apexes = Vec::new();
+    let release = sim.particles.position[0].z;
+    let mut apexes = Vec::with_capacity(bounces);
     let mut touching = false;
-    while apexes.len() < bounces {
+    while apexes.len() < bounces.max(1) {
         sim.step(f64::INFINITY)?;
         let now = sim.last_stats.touching > 0;
         if touching && !now {
@@ -204,23 +241,45 @@ pub fn bounce(bounces: usize, steps_per_collision: f64) -> Result<Table, VerifyE
         }
         touching = now;
     }
-    let first = apexes[0];
-    let last = apexes[bounces - 1];
+    Ok(Bounce { steps_per_collision: case.file.run.steps_per_collision, steps: sim.steps, release, apexes })
+}
+
+/// The checks of one bounce run: the first apex against the release
+/// height, and the apex farthest from the first against it, each within
+/// `tolerance` (None: reported, not checked).
+pub fn bounce_checks(run: &Bounce, tolerance: Option<f64>) -> [Check; 2] {
+    let (k, drift) = run.largest_drift();
+    let setting = format!("{} steps/collision", run.steps_per_collision);
+    [
+        Check {
+            quantity: format!("first apex / release height, {setting}"),
+            analytic: 1.0,
+            simulated: run.apexes[0] / run.release,
+            tolerance,
+        },
+        Check {
+            quantity: format!("farthest apex of {} / apex 1 (apex {k}), {setting}", run.apexes.len()),
+            analytic: 1.0,
+            simulated: drift,
+            tolerance,
+        },
+    ]
+}
+
+/// `sedem verify column`'s bounce table: `bounces` bounces at
+/// [`BOUNCE_STEPS_PER_COLLISION`], checked within [`BOUNCE_TOLERANCE`], and
+/// at the default automatic step, reported.
+pub fn bounce_table(bounces: usize) -> Result<Table, VerifyError> {
+    let fine = bounce(bounces, Some(BOUNCE_STEPS_PER_COLLISION))?;
+    let default = bounce(bounces, None)?;
+    let mut checks = bounce_checks(&fine, Some(BOUNCE_TOLERANCE)).to_vec();
+    checks.extend(bounce_checks(&default, None));
     Ok(Table {
-        title: format!("inviscid bounce (mu = 0) on the floor, {bounces} bounces, {} steps", sim.steps),
-        checks: vec![
-            Check {
-                quantity: "first apex height / release height".into(),
-                analytic: 1.0,
-                simulated: first / start,
-                tolerance: BOUNCE_TOLERANCE,
-            },
-            Check {
-                quantity: format!("apex {bounces} / apex 1"),
-                analytic: 1.0,
-                simulated: last / first,
-                tolerance: BOUNCE_TOLERANCE,
-            },
-        ],
+        title: format!(
+            "inviscid bounce (mu = 0) on the floor, {bounces} bounces: {} steps per collision checked ({} steps), \
+             {} (the default) reported ({} steps)",
+            fine.steps_per_collision, fine.steps, default.steps_per_collision, default.steps
+        ),
+        checks,
     })
 }

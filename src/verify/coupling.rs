@@ -121,7 +121,7 @@ pub fn stokes_table() -> Result<(Table, String), Blowup> {
                     quantity: format!("settling speed, cells of {cells} d"),
                     analytic: run.expected,
                     simulated: run.speed,
-                    tolerance: 0.05,
+                    tolerance: Some(0.05),
                 });
             }
             speed.push_str(&format!(
@@ -226,7 +226,7 @@ pub fn hindered_table(drag: &str, parallel: bool) -> Result<(Table, f64), Blowup
             quantity: format!("v, solid fraction {phi} ({:.0} s)", run.wall.as_secs_f64()),
             analytic: run.expected,
             simulated: run.speed,
-            tolerance: 0.1,
+            tolerance: Some(0.1),
         });
     }
     Ok((table, settling_exponent(&points)))
@@ -302,7 +302,7 @@ pub fn fixed_bed(parallel: bool) -> Result<(Check, f64), Blowup> {
             quantity: format!("bed dp/L at porosity {eps:.3} (Pa/m)"),
             analytic: carman_kozeny,
             simulated: gradient,
-            tolerance: 0.15,
+            tolerance: Some(0.15),
         },
         eps,
     ))
