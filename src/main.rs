@@ -78,6 +78,15 @@ enum Verification {
     Hindered,
     /// A fixed bed under imposed flow against Carman-Kozeny.
     Bed,
+    /// Every check of the four above, a table per verification; with
+    /// `--markdown`, the page docs/verification.md: one table with a row per
+    /// check, its reference's source, and the command and suite test that
+    /// reproduce it.
+    All {
+        /// Print the markdown page (progress goes to stderr).
+        #[arg(long)]
+        markdown: bool,
+    },
 }
 
 /// Particles below which the rayon pool costs more than it saves.
@@ -91,6 +100,7 @@ fn main() -> ExitCode {
         }
         Command::Check { case } => check_command(case),
         Command::Verify { which: Verification::Column { dt, sweep } } => verify_column(dt, sweep),
+        Command::Verify { which: Verification::All { markdown } } => verify_all(markdown),
         Command::Verify { which } => verify_coupled(which),
     }
 }
@@ -320,6 +330,7 @@ fn verify_coupled(which: Verification) -> ExitCode {
                 Ok(table.passes())
             }
             Verification::Column { .. } => unreachable!("handled by verify_column"),
+            Verification::All { .. } => unreachable!("handled by verify_all"),
         }
     };
     let outcome = match pool {
@@ -330,14 +341,7 @@ fn verify_coupled(which: Verification) -> ExitCode {
         }
     };
     match outcome {
-        Ok(true) => {
-            println!("all checks pass");
-            ExitCode::SUCCESS
-        }
-        Ok(false) => {
-            println!("some checks FAIL");
-            ExitCode::from(1)
-        }
+        Ok(ok) => verdict(ok),
         Err(e) => {
             eprintln!("{e}");
             ExitCode::from(3)
@@ -345,14 +349,60 @@ fn verify_coupled(which: Verification) -> ExitCode {
     }
 }
 
-fn verify_column(dt: Option<f64>, sweep: bool) -> ExitCode {
-    let report = |e: column::VerifyError| {
-        eprintln!("{e}");
-        ExitCode::from(match e {
-            column::VerifyError::Case(_) => 2,
-            column::VerifyError::Blowup(_) => 3,
-        })
+/// Prints a verification that could not run and gives its exit code.
+fn report(e: column::VerifyError) -> ExitCode {
+    eprintln!("{e}");
+    ExitCode::from(match e {
+        column::VerifyError::Case(_) => 2,
+        column::VerifyError::Blowup(_) => 3,
+    })
+}
+
+/// The outcome of a verification whose checks ran: 0 if all pass, else 1.
+fn verdict(ok: bool) -> ExitCode {
+    if ok {
+        println!("all checks pass");
+        ExitCode::SUCCESS
+    } else {
+        println!("some checks FAIL");
+        ExitCode::from(1)
+    }
+}
+
+fn verify_all(markdown: bool) -> ExitCode {
+    use sedem::verify::page::{self, Group};
+    use sedem::verify::{Check, Table};
+    let pool = match rayon::ThreadPoolBuilder::new().build() {
+        Ok(pool) => pool,
+        Err(e) => {
+            eprintln!("cannot start the worker threads: {e}");
+            return ExitCode::from(2);
+        }
     };
+    let mut results = Vec::new();
+    for (k, group) in Group::ALL.into_iter().enumerate() {
+        if markdown {
+            eprintln!("[{}/{}] {}", k + 1, Group::ALL.len(), group.title());
+        }
+        match pool.install(|| group.run()) {
+            Ok(checks) => {
+                if !markdown {
+                    println!("{}", Table { title: group.title().into(), checks: checks.clone() });
+                }
+                results.push((group, checks));
+            }
+            Err(e) => return report(e),
+        }
+    }
+    let ok = results.iter().all(|(_, checks)| checks.iter().all(Check::passes));
+    if markdown {
+        print!("{}", page::markdown(&results));
+        return if ok { ExitCode::SUCCESS } else { ExitCode::from(1) };
+    }
+    verdict(ok)
+}
+
+fn verify_column(dt: Option<f64>, sweep: bool) -> ExitCode {
     if sweep {
         println!(
             "{:>10} {:>12} {:>10} {:>22} {:>22}",
@@ -382,18 +432,12 @@ fn verify_column(dt: Option<f64>, sweep: bool) -> ExitCode {
         }
         Err(e) => return report(e),
     }
-    match column::bounce_table(50) {
+    match column::bounce_table(column::BOUNCES) {
         Ok(t) => {
             println!("{t}");
             ok &= t.passes();
         }
         Err(e) => return report(e),
     }
-    if ok {
-        println!("all checks pass");
-        ExitCode::SUCCESS
-    } else {
-        println!("some checks FAIL");
-        ExitCode::from(1)
-    }
+    verdict(ok)
 }

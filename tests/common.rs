@@ -1,8 +1,11 @@
 //! Helpers shared by the test modules: starting a simulation from a case
-//! text, and editing a case text with a check that the edit took.
+//! text, editing a case text with a check that the edit took, and holding
+//! `docs/verification.md` to the checks the tests run.
 
 use sedem::case::Case;
 use sedem::simulation::{RunOptions, Simulation};
+use sedem::verify::Check;
+use sedem::verify::page::{self, Group};
 
 /// The simulation of the case `text`, with the default run options
 /// (serial, the case's own step, coupling as the case says).
@@ -36,4 +39,26 @@ fn an_edit_that_matches_nothing_panics() {
 #[test]
 fn an_edit_replaces_every_occurrence() {
     assert_eq!(edit("a = 1\nb = 1\n", "= 1", "= 2"), "a = 2\nb = 2\n");
+}
+
+/// The text of `docs/verification.md`.
+pub fn verification_page() -> String {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(page::PATH);
+    std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()))
+}
+
+/// Asserts that the rows of `group` with the numbers of `checks` stand on
+/// `docs/verification.md` as they are, so the page shows what the test
+/// measured.
+#[track_caller]
+pub fn assert_on_verification_page(group: Group, checks: &[Check]) {
+    let text = verification_page();
+    for row in page::rows(group, checks) {
+        assert!(
+            text.lines().any(|line| line == row),
+            "{} does not have this row (regenerate it: cargo run --release -- verify all --markdown > {}):\n{row}",
+            page::PATH,
+            page::PATH
+        );
+    }
 }

@@ -1,21 +1,26 @@
 //! The coupled fluid grid against exact and published answers. Each test
 //! states its tolerance and why.
 
-use crate::common::{edit, simulation};
+use crate::common::{assert_on_verification_page, edit, simulation};
 use sedem::simulation::Simulation;
 use sedem::verify::coupling;
+use sedem::verify::page::{self, Group};
 
 /// Within 5 % of Stokes–Hasimoto at cells of 3, 4 and 6 diameters (the
 /// issue's bar; measured ~0.2 %), thanks to the self-induced velocity
 /// correction; without it the particle settles ~15-30 % too fast at 3-4 d.
+/// `docs/verification.md` shows the corrected runs' numbers.
 #[test]
 fn single_particle_settles_at_the_stokes_velocity() {
-    for cells in [3.0, 4.0, 6.0] {
+    let mut checks = Vec::new();
+    for cells in coupling::STOKES_CELLS {
         let run = coupling::single_particle(cells, true).expect("stable");
         let error = run.speed / run.expected - 1.0;
         println!("cells of {cells} d: error {error:+.3e}");
         assert!(error.abs() < 0.05, "cells of {cells} d: error {error:.3e}");
+        checks.push(coupling::stokes_check(cells, &run));
     }
+    assert_on_verification_page(Group::Stokes, &checks);
     let run = coupling::single_particle(3.0, false).expect("stable");
     let uncorrected = run.speed / run.expected - 1.0;
     assert!(uncorrected > 0.1, "the self-induced velocity should show without the correction: {uncorrected:.3e}");
@@ -200,6 +205,7 @@ fn no_coupling_recovers_the_decoupled_model_exactly() {
 /// Homogeneous random suspensions at solid fractions 0.05, 0.1, 0.2, 0.3
 /// in a periodic box settle, relative to zero volume flux, within 10 % of
 /// Richardson–Zaki v_t eps^4.65 with Di Felice's voidage correction.
+/// `docs/verification.md` shows these numbers and the fitted exponent.
 #[test]
 fn hindered_settling_follows_richardson_zaki_with_di_felice_drag() {
     let (table, exponent) = coupling::hindered_table("di_felice", true).expect("stable");
@@ -207,16 +213,18 @@ fn hindered_settling_follows_richardson_zaki_with_di_felice_drag() {
     for check in &table.checks {
         assert!(check.passes(), "{}: off by {:.3e}", check.quantity, check.relative_error());
     }
+    assert_on_verification_page(Group::Hindered, &page::hindered_checks(&table, exponent));
 }
 
 /// A fixed bed under imposed downward flow: the pressure gradient inside it
 /// matches Carman–Kozeny at the measured porosity within 15 %, with the
-/// dense-bed drag law.
+/// dense-bed drag law. `docs/verification.md` shows these numbers.
 #[test]
 fn fixed_bed_pressure_drop_matches_carman_kozeny() {
     let (check, eps) = coupling::fixed_bed(true).expect("stable");
     println!("porosity {eps:.4}: simulated {:.4e} Pa/m, Carman-Kozeny {:.4e} Pa/m", check.simulated, check.analytic);
     assert!(check.passes(), "off by {:.3e}", check.relative_error());
+    assert_on_verification_page(Group::Bed, &[check]);
 }
 
 /// Porosity from the trilinear kernel: the solid volume on the cells equals

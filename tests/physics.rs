@@ -1,10 +1,11 @@
 //! Physics checks against exact answers. Each test states its tolerance
 //! and why.
 
-use crate::common::simulation;
+use crate::common::{assert_on_verification_page, simulation};
 use sedem::contact::normal;
 use sedem::diagnostics;
 use sedem::verify::column::{self, ColumnPhysics};
+use sedem::verify::page::Group;
 
 /// A box from the origin to `[side, side, 1 mm]` (m), periodic in x and y,
 /// in water (decoupled): the case text before its materials.
@@ -29,6 +30,7 @@ viscosity = 1.0e-3
 /// (the issue's bar; sedem reaches ~1e-9, the round-off floor with
 /// compensated positions), particle 0's landing within 1e-6 of the exact
 /// Stokes fall, later landings within 0.5 % of the inelastic estimate.
+/// `docs/verification.md` shows these numbers.
 #[test]
 fn column_matches_exact_equilibrium_and_landing_times() {
     let run = column::run_column(None).expect("column runs");
@@ -36,16 +38,20 @@ fn column_matches_exact_equilibrium_and_landing_times() {
     for check in &run.table.checks {
         assert!(check.passes(), "{} off by {:.3e}", check.quantity, check.relative_error());
     }
+    assert_on_verification_page(Group::Column, &run.table.checks);
 }
 
 /// mu = 0: at 200 steps per collision the first apex equals the release
 /// height and every apex of 50 bounces the first within 1e-6 (velocity
 /// Verlet is symplectic; between contacts the flight is exact).
+/// `docs/verification.md` shows these numbers, and those of the default 40
+/// steps per collision, reported.
 #[test]
 fn inviscid_bounce_keeps_its_apex_height() {
-    let table = column::bounce_table(50).expect("bounce runs");
+    let table = column::bounce_table(column::BOUNCES).expect("bounce runs");
     println!("{table}");
     assert!(table.passes());
+    assert_on_verification_page(Group::Bounce, &table.checks);
 }
 
 const SINGLE: &str = r#"

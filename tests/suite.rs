@@ -15,4 +15,5 @@ mod hard_cases;
 mod history;
 mod layer;
 mod physics;
+mod verification_page;
 mod wall_material;

@@ -47,6 +47,8 @@ pub const FIRST_LANDING_TOLERANCE: f64 = 1e-6;
 /// Tolerance of later landings against the perfectly inelastic estimate,
 /// which ignores that the stack below still bounces.
 pub const LATER_LANDING_TOLERANCE: f64 = 5e-3;
+/// Bounces of the inviscid bounce check.
+pub const BOUNCES: usize = 50;
 /// Tolerance on every apex height over 50 inviscid bounces, relative to
 /// the first apex (and on the first apex against the release height).
 pub const BOUNCE_TOLERANCE: f64 = 1e-6;
@@ -56,6 +58,10 @@ pub const BOUNCE_TOLERANCE: f64 = 1e-6;
 /// needs about 200 (the apex of 50 farthest from the first: 6.8e-5 at the
 /// default 40, 2.2e-7 at 200).
 pub const BOUNCE_STEPS_PER_COLLISION: f64 = 200.0;
+
+/// Steps per collision of the automatic step when a case does not say
+/// (`[run] steps_per_collision`): the bounce's reported setting.
+pub const DEFAULT_STEPS_PER_COLLISION: f64 = 40.0;
 
 /// Physical figures of the paper's particles.
 #[derive(Debug, Clone, Copy)]

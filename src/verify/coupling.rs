@@ -106,6 +106,21 @@ pub fn single_particle(cells_per_d: f64, self_correction: bool) -> Result<Settli
     Ok(SettlingRun { speed, expected, wall: start.elapsed() })
 }
 
+/// Tolerance of the single-particle settling speed against Stokes–Hasimoto.
+pub const STOKES_TOLERANCE: f64 = 0.05;
+/// Cell sizes of `sedem verify stokes`, in diameters.
+pub const STOKES_CELLS: [f64; 3] = [3.0, 4.0, 6.0];
+
+/// The check of a single-particle run at cells of `cells` d.
+pub fn stokes_check(cells: f64, run: &SettlingRun) -> Check {
+    Check {
+        quantity: format!("settling speed, cells of {cells} d"),
+        analytic: run.expected,
+        simulated: run.speed,
+        tolerance: Some(STOKES_TOLERANCE),
+    }
+}
+
 /// `sedem verify stokes`: one particle at cells of 3, 4 and 6 d within 5 %.
 pub fn stokes_table() -> Result<(Table, String), Blowup> {
     let mut table = Table {
@@ -113,16 +128,11 @@ pub fn stokes_table() -> Result<(Table, String), Blowup> {
         checks: Vec::new(),
     };
     let mut speed = String::from("| cell / d | self-correction | error | wall |\n|---|---|---|---|\n");
-    for cells in [3.0, 4.0, 6.0] {
+    for cells in STOKES_CELLS {
         for correction in [true, false] {
             let run = single_particle(cells, correction)?;
             if correction {
-                table.checks.push(Check {
-                    quantity: format!("settling speed, cells of {cells} d"),
-                    analytic: run.expected,
-                    simulated: run.speed,
-                    tolerance: Some(0.05),
-                });
+                table.checks.push(stokes_check(cells, &run));
             }
             speed.push_str(&format!(
                 "| {cells} | {} | {:+.2} % | {:.2} s |\n",
@@ -195,7 +205,7 @@ pub fn hindered(phi: f64, drag: &str, parallel: bool) -> Result<SettlingRun, Blo
         sim.advance_to(0.1 + 0.01 * k as f64)?;
         sum += relative_speed(&sim);
     }
-    let expected = stokes_speed() * (1.0 - phi).powf(4.65);
+    let expected = stokes_speed() * (1.0 - phi).powf(RICHARDSON_ZAKI_EXPONENT);
     Ok(SettlingRun { speed: sum / SAMPLES as f64, expected, wall: start.elapsed() })
 }
 
@@ -210,6 +220,10 @@ pub fn settling_exponent(points: &[(f64, f64)]) -> f64 {
 
 /// Solid fractions of the hindered-settling check.
 pub const FRACTIONS: [f64; 4] = [0.05, 0.1, 0.2, 0.3];
+/// Tolerance of the hindered settling speeds against Richardson–Zaki.
+pub const HINDERED_TOLERANCE: f64 = 0.1;
+/// Richardson–Zaki's exponent n of v / v_t = eps^n for Re_p < 0.2.
+pub const RICHARDSON_ZAKI_EXPONENT: f64 = 4.65;
 
 /// `sedem verify hindered`: the four suspensions with `drag` against
 /// Richardson–Zaki (10 %), and the fitted exponent.
@@ -226,7 +240,7 @@ pub fn hindered_table(drag: &str, parallel: bool) -> Result<(Table, f64), Blowup
             quantity: format!("v, solid fraction {phi} ({:.0} s)", run.wall.as_secs_f64()),
             analytic: run.expected,
             simulated: run.speed,
-            tolerance: Some(0.1),
+            tolerance: Some(HINDERED_TOLERANCE),
         });
     }
     Ok((table, settling_exponent(&points)))
@@ -282,6 +296,9 @@ output_interval = 0.001
     )
 }
 
+/// Tolerance of the fixed bed's pressure gradient against Carman–Kozeny.
+pub const BED_TOLERANCE: f64 = 0.15;
+
 /// Pressure gradient inside the bed (between the cell layers 1 and 4 of
 /// its 6, away from its ends) against Carman–Kozeny
 /// dp/L = 180 mu U (1-eps)^2 / (eps^3 d^2) at the porosity measured there.
@@ -302,7 +319,7 @@ pub fn fixed_bed(parallel: bool) -> Result<(Check, f64), Blowup> {
             quantity: format!("bed dp/L at porosity {eps:.3} (Pa/m)"),
             analytic: carman_kozeny,
             simulated: gradient,
-            tolerance: Some(0.15),
+            tolerance: Some(BED_TOLERANCE),
         },
         eps,
     ))

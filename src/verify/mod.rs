@@ -3,6 +3,7 @@
 
 pub mod column;
 pub mod coupling;
+pub mod page;
 
 use std::fmt;
 
