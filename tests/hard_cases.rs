@@ -104,7 +104,10 @@ output_interval = 1.0e-3
 }
 
 /// A particle dropped from 10 cm in air (mu = 1.8e-5 Pa s, terminal speed
-/// ~0.7 m/s) onto a damped bed resting on the floor.
+/// 0.76 m/s, relaxation time 77 ms) onto a damped bed resting on the floor.
+/// It reaches the bed after ~0.21 s; the run goes on to 0.3 s, and the
+/// particle must then be down on the bed (its centre below 3 d, with the
+/// bed's top layer at 1.5 d).
 #[test]
 fn particle_dropped_from_ten_cm_onto_a_bed_runs_stably() {
     let text = r#"
@@ -131,10 +134,13 @@ material = "glass"
 diameter = 1.0e-4
 positions = [[3.0e-4, 3.0e-4, 0.1]]
 [run]
-end_time = 0.2
+end_time = 0.3
 output_interval = 5.0e-3
 "#;
-    assert!(run_stably(text).0 < 0.01);
+    let (max_overlap, sim) = run_stably(text);
+    assert!(max_overlap < 0.01);
+    let top = sim.particles.position.iter().map(|x| x.z).fold(f64::NEG_INFINITY, f64::max);
+    assert!(top < 3.0e-4, "the dropped particle has not reached the bed: z = {top:e} m");
 }
 
 /// A sphere striking an adhesive, frictional bed at 0.6 m/s, obliquely and
