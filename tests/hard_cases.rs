@@ -1,14 +1,29 @@
 //! Hard cases for numerical stability. Each must run to its end without a
-//! blow-up, keep every particle, and keep overlaps small; its invariants
-//! (largest overlap, energy balance) are printed.
+//! blow-up, keep every particle, and keep overlaps small; the decoupled
+//! ones must also keep their energy balance.
 
 use crate::common::{edit, simulation_with};
 use sedem::case::Case;
 use sedem::diagnostics;
 use sedem::simulation::{RunOptions, Simulation};
 
+/// Largest energy imbalance allowed over a run, as a fraction of the energy
+/// dissipated by its end. The imbalance is kinetic + potential + stored in
+/// the contacts + dissipated by drag and by the contact laws, less its start
+/// value: energy the run made or lost without booking it. With every loss
+/// booked, what remains is the step's energy error and the springs parting
+/// between evaluations: measured 1.9e-9 (stiff small spheres), 1.4e-5 (size
+/// ratio 10:1) and 9.0e-5 (the dropped particle) of the dissipated. A loss
+/// left unbooked, or booked twice, shows as its share of the dissipated:
+/// the size-ratio case's contact laws dissipate 1.0 % of it (a 1 % bound
+/// would miss them), the dropped particle's impact 25 %, so 1e-3 fails a
+/// bookkeeping that misses any of them.
+const ENERGY_BALANCE: f64 = 1e-3;
+
 /// Runs `text` to its end time and returns the largest overlap over the
 /// smaller diameter seen at any output time, and the simulation at its end.
+/// At every output time the energy balance must hold within
+/// [`ENERGY_BALANCE`] of the energy dissipated by the end.
 fn run_stably(text: &str) -> (f64, Simulation) {
     let case = Case::parse(text, "hard").expect("valid case");
     let mut sim = Simulation::new(&case, RunOptions::default()).expect("valid start");
@@ -16,25 +31,41 @@ fn run_stably(text: &str) -> (f64, Simulation) {
     let e0 = diagnostics::measure(&sim).mechanical();
     let (end, interval) = (case.file.run.end_time, case.file.run.output_interval);
     let mut max_overlap = 0.0f64;
+    let mut worst = 0.0f64;
     let mut k = 1;
     while sim.time < end * (1.0 - 1e-12) {
         sim.advance_to((k as f64 * interval).min(end)).unwrap_or_else(|e| panic!("{e}"));
-        max_overlap = max_overlap.max(diagnostics::measure(&sim).max_overlap);
+        let snap = diagnostics::measure(&sim);
+        max_overlap = max_overlap.max(snap.max_overlap);
+        let balance = snap.mechanical() + snap.total_dissipated() - e0;
+        if balance.abs() > worst.abs() {
+            worst = balance;
+        }
         k += 1;
     }
     let last = diagnostics::measure(&sim);
-    let balance = last.mechanical() + last.total_dissipated() - e0;
+    let dissipated = last.total_dissipated();
     println!(
-        "{} particles, {} steps (smallest {:.3e} s): max overlap {:.3e} d, energy balance {:.3e} J of {:.3e} J",
+        "{} particles, {} steps (smallest {:.3e} s): max overlap {:.3e} d; dissipated {:.3e} J by drag, {:.3e} J by \
+         the contacts; worst energy imbalance {worst:.3e} J ({:.2e} of the dissipated)",
         n,
         sim.steps,
         sim.smallest_step(),
         max_overlap,
-        balance,
-        e0.abs()
+        last.dissipated,
+        last.contact_dissipated,
+        worst / dissipated
     );
     assert_eq!(sim.particles.len(), n, "particles lost");
     assert!(sim.particles.position.iter().all(|x| x.iter().all(|c| c.is_finite())));
+    assert!(
+        worst.abs() <= ENERGY_BALANCE * dissipated,
+        "energy imbalance {worst:.3e} J, {:.3e} of the {dissipated:.3e} J dissipated (drag {:.3e} J, contacts \
+         {:.3e} J)",
+        worst / dissipated,
+        last.dissipated,
+        last.contact_dissipated
+    );
     (max_overlap, sim)
 }
 
