@@ -1,26 +1,26 @@
 //! The coupled fluid grid against exact and published answers. Each test
 //! states its tolerance and why.
 
-use sedem::case::Case;
-use sedem::simulation::{RunOptions, Simulation};
+use crate::common::{assert_on_verification_page, edit, simulation};
+use sedem::simulation::Simulation;
 use sedem::verify::coupling;
-
-fn simulation(text: &str) -> Simulation {
-    let case = Case::parse(text, "test").expect("valid case");
-    Simulation::new(&case, RunOptions::default()).expect("valid start")
-}
+use sedem::verify::page::{self, Group};
 
 /// Within 5 % of Stokes–Hasimoto at cells of 3, 4 and 6 diameters (the
 /// issue's bar; measured ~0.2 %), thanks to the self-induced velocity
 /// correction; without it the particle settles ~15-30 % too fast at 3-4 d.
+/// `docs/verification.md` shows the corrected runs' numbers.
 #[test]
 fn single_particle_settles_at_the_stokes_velocity() {
-    for cells in [3.0, 4.0, 6.0] {
+    let mut checks = Vec::new();
+    for cells in coupling::STOKES_CELLS {
         let run = coupling::single_particle(cells, true).expect("stable");
         let error = run.speed / run.expected - 1.0;
         println!("cells of {cells} d: error {error:+.3e}");
         assert!(error.abs() < 0.05, "cells of {cells} d: error {error:.3e}");
+        checks.push(coupling::stokes_check(cells, &run));
     }
+    assert_on_verification_page(Group::Stokes, &checks);
     let run = coupling::single_particle(3.0, false).expect("stable");
     let uncorrected = run.speed / run.expected - 1.0;
     assert!(uncorrected > 0.1, "the self-induced velocity should show without the correction: {uncorrected:.3e}");
@@ -190,15 +190,15 @@ fn no_coupling_recovers_the_decoupled_model_exactly() {
     }
     assert_eq!(now.lines().count(), reference.lines().count());
 
-    let coupled =
+    let shipped =
         std::fs::read_to_string(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/sedimentation.toml"))
-            .expect("the sedimentation case")
-            .replace("end_time = ", "end_time = 0.002 # ")
-            .replace("output_interval = ", "output_interval = 0.001 # ");
+            .expect("the sedimentation case");
+    let coupled =
+        edit(&edit(&shipped, "end_time = ", "end_time = 0.002 # "), "output_interval = ", "output_interval = 0.001 # ");
     let flagged = dir.join("coupled.toml");
     std::fs::write(&flagged, &coupled).expect("write");
     let decoupled = dir.join("decoupled.toml");
-    std::fs::write(&decoupled, coupled.replace("coupling = true", "coupling = false")).expect("write");
+    std::fs::write(&decoupled, edit(&coupled, "coupling = true", "coupling = false")).expect("write");
     assert_eq!(run(&flagged, "flagged", true), run(&decoupled, "decoupled", false));
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -206,6 +206,7 @@ fn no_coupling_recovers_the_decoupled_model_exactly() {
 /// Homogeneous random suspensions at solid fractions 0.05, 0.1, 0.2, 0.3
 /// in a periodic box settle, relative to zero volume flux, within 10 % of
 /// Richardson–Zaki v_t eps^4.65 with Di Felice's voidage correction.
+/// `docs/verification.md` shows these numbers and the fitted exponent.
 #[test]
 fn hindered_settling_follows_richardson_zaki_with_di_felice_drag() {
     let (table, exponent) = coupling::hindered_table("di_felice", true).expect("stable");
@@ -213,16 +214,18 @@ fn hindered_settling_follows_richardson_zaki_with_di_felice_drag() {
     for check in &table.checks {
         assert!(check.passes(), "{}: off by {:.3e}", check.quantity, check.relative_error());
     }
+    assert_on_verification_page(Group::Hindered, &page::hindered_checks(&table, exponent));
 }
 
 /// A fixed bed under imposed downward flow: the pressure gradient inside it
 /// matches Carman–Kozeny at the measured porosity within 15 %, with the
-/// dense-bed drag law.
+/// dense-bed drag law. `docs/verification.md` shows these numbers.
 #[test]
 fn fixed_bed_pressure_drop_matches_carman_kozeny() {
     let (check, eps) = coupling::fixed_bed(true).expect("stable");
     println!("porosity {eps:.4}: simulated {:.4e} Pa/m, Carman-Kozeny {:.4e} Pa/m", check.simulated, check.analytic);
     assert!(check.passes(), "off by {:.3e}", check.relative_error());
+    assert_on_verification_page(Group::Bed, &[check]);
 }
 
 /// Porosity from the trilinear kernel: the solid volume on the cells equals
@@ -284,8 +287,7 @@ fn constant_pressure_filtration_finds_the_constant_rate_flow() {
     let medium = fluid.medium_pressure_drop(2, 0);
     println!("constant rate {speed:e} m/s: inflow pressure {pressure:.4e} Pa, medium {medium:.4e} Pa");
     let pressure_case =
-        rate_case.replace(&format!("inflow_velocity = {speed:e}"), &format!("inflow_pressure = {pressure:e}"));
-    assert_ne!(pressure_case, rate_case);
+        edit(&rate_case, &format!("inflow_velocity = {speed:e}"), &format!("inflow_pressure = {pressure:e}"));
     let mut sim = simulation(&pressure_case);
     let start = sim.fluid().expect("coupled").inflow_speed();
     sim.advance_to(0.01).expect("stable");

@@ -1,13 +1,29 @@
 //! Hard cases for numerical stability. Each must run to its end without a
-//! blow-up, keep every particle, and keep overlaps small; its invariants
-//! (largest overlap, energy balance) are printed.
+//! blow-up, keep every particle, and keep overlaps small; the decoupled
+//! ones must also keep their energy balance.
 
+use crate::common::{edit, simulation_with};
 use sedem::case::Case;
 use sedem::diagnostics;
 use sedem::simulation::{RunOptions, Simulation};
 
+/// Largest energy imbalance allowed over a run, as a fraction of the energy
+/// dissipated by its end. The imbalance is kinetic + potential + stored in
+/// the contacts + dissipated by drag and by the contact laws, less its start
+/// value: energy the run made or lost without booking it. With every loss
+/// booked, what remains is the step's energy error and the springs parting
+/// between evaluations: measured 1.9e-9 (stiff small spheres), 1.4e-5 (size
+/// ratio 10:1) and 9.0e-5 (the dropped particle) of the dissipated. A loss
+/// left unbooked, or booked twice, shows as its share of the dissipated:
+/// the size-ratio case's contact laws dissipate 1.0 % of it (a 1 % bound
+/// would miss them), the dropped particle's impact 25 %, so 1e-3 fails a
+/// bookkeeping that misses any of them.
+const ENERGY_BALANCE: f64 = 1e-3;
+
 /// Runs `text` to its end time and returns the largest overlap over the
 /// smaller diameter seen at any output time, and the simulation at its end.
+/// At every output time the energy balance must hold within
+/// [`ENERGY_BALANCE`] of the energy dissipated by the end.
 fn run_stably(text: &str) -> (f64, Simulation) {
     let case = Case::parse(text, "hard").expect("valid case");
     let mut sim = Simulation::new(&case, RunOptions::default()).expect("valid start");
@@ -15,25 +31,41 @@ fn run_stably(text: &str) -> (f64, Simulation) {
     let e0 = diagnostics::measure(&sim).mechanical();
     let (end, interval) = (case.file.run.end_time, case.file.run.output_interval);
     let mut max_overlap = 0.0f64;
+    let mut worst = 0.0f64;
     let mut k = 1;
     while sim.time() < end * (1.0 - 1e-12) {
         sim.advance_to((k as f64 * interval).min(end)).unwrap_or_else(|e| panic!("{e}"));
-        max_overlap = max_overlap.max(diagnostics::measure(&sim).max_overlap);
+        let snap = diagnostics::measure(&sim);
+        max_overlap = max_overlap.max(snap.max_overlap);
+        let balance = snap.mechanical() + snap.total_dissipated() - e0;
+        if balance.abs() > worst.abs() {
+            worst = balance;
+        }
         k += 1;
     }
     let last = diagnostics::measure(&sim);
-    let balance = last.mechanical() + last.total_dissipated() - e0;
+    let dissipated = last.total_dissipated();
     println!(
-        "{} particles, {} steps (smallest {:.3e} s): max overlap {:.3e} d, energy balance {:.3e} J of {:.3e} J",
+        "{} particles, {} steps (smallest {:.3e} s): max overlap {:.3e} d; dissipated {:.3e} J by drag, {:.3e} J by \
+         the contacts; worst energy imbalance {worst:.3e} J ({:.2e} of the dissipated)",
         n,
         sim.steps(),
         sim.smallest_step(),
         max_overlap,
-        balance,
-        e0.abs()
+        last.dissipated,
+        last.contact_dissipated,
+        worst / dissipated
     );
     assert_eq!(sim.particles().len(), n, "particles lost");
     assert!(sim.particles().position.iter().all(|x| x.iter().all(|c| c.is_finite())));
+    assert!(
+        worst.abs() <= ENERGY_BALANCE * dissipated,
+        "energy imbalance {worst:.3e} J, {:.3e} of the {dissipated:.3e} J dissipated (drag {:.3e} J, contacts \
+         {:.3e} J)",
+        worst / dissipated,
+        last.dissipated,
+        last.contact_dissipated
+    );
     (max_overlap, sim)
 }
 
@@ -103,7 +135,10 @@ output_interval = 1.0e-3
 }
 
 /// A particle dropped from 10 cm in air (mu = 1.8e-5 Pa s, terminal speed
-/// ~0.7 m/s) onto a damped bed resting on the floor.
+/// 0.76 m/s, relaxation time 77 ms) onto a damped bed resting on the floor.
+/// It reaches the bed after ~0.21 s; the run goes on to 0.3 s, and the
+/// particle must then be down on the bed (its centre below 3 d, with the
+/// bed's top layer at 1.5 d).
 #[test]
 fn particle_dropped_from_ten_cm_onto_a_bed_runs_stably() {
     let text = r#"
@@ -130,10 +165,13 @@ material = "glass"
 diameter = 1.0e-4
 positions = [[3.0e-4, 3.0e-4, 0.1]]
 [run]
-end_time = 0.2
+end_time = 0.3
 output_interval = 5.0e-3
 "#;
-    assert!(run_stably(text).0 < 0.01);
+    let (max_overlap, sim) = run_stably(text);
+    assert!(max_overlap < 0.01);
+    let top = sim.particles().position.iter().map(|x| x.z).fold(f64::NEG_INFINITY, f64::max);
+    assert!(top < 3.0e-4, "the dropped particle has not reached the bed: z = {top:e} m");
 }
 
 /// A sphere striking an adhesive, frictional bed at 0.6 m/s, obliquely and
@@ -272,7 +310,7 @@ fn flow_through_a_packed_bed_at_porosity_036_is_stable() {
             z = origin + 2.0 * d
         )
     };
-    let text = coupled_box(
+    let glass_only = coupled_box(
         side,
         16.0 * a,
         &format!("{}\n[[particles]]\n{}", block(0.25 * a), block(0.75 * a)),
@@ -280,8 +318,12 @@ fn flow_through_a_packed_bed_at_porosity_036_is_stable() {
          \"outflow\"\nz_max = \"inflow\"",
         0.01,
         0.001,
-    )
-    .replace("[[material]]\nname = \"glass\"", "[[material]]\nname = \"fixed\"\ndensity = 2500.0\nmodulus = 1.0e7\nfixed = true\n\n[[material]]\nname = \"glass\"");
+    );
+    let text = edit(
+        &glass_only,
+        "[[material]]\nname = \"glass\"",
+        "[[material]]\nname = \"fixed\"\ndensity = 2500.0\nmodulus = 1.0e7\nfixed = true\n\n[[material]]\nname = \"glass\"",
+    );
     let sim = run_coupled_stably(&text, 1.0);
     let fluid = sim.fluid().expect("coupled");
     let eps_min = fluid.porosity.iter().fold(1.0f64, |m, &e| m.min(e));
@@ -391,8 +433,7 @@ output_interval = 0.05
         o = 0.5 * a
     );
     let v_t = 1500.0 * 9.81 * d * d / (18.0 * 1.0e-3);
-    let case = Case::parse(&text, "bed").expect("valid case");
-    let mut sim = Simulation::new(&case, RunOptions { parallel: true, ..Default::default() }).expect("valid start");
+    let mut sim = simulation_with(&text, RunOptions { parallel: true, ..Default::default() });
     let dt = sim.fluid().expect("coupled").settings.time_step;
     let (mut fluid_late, mut particles_late) = (0.0f64, 0.0f64);
     while sim.time() < 0.3 - 1e-9 {

@@ -5,6 +5,7 @@
 //!     cargo test --release --test suite [module::test name filter]
 
 mod bad_input;
+mod common;
 mod contact_energy;
 mod coupling;
 mod feed;
@@ -14,4 +15,5 @@ mod hard_cases;
 mod history;
 mod layer;
 mod physics;
+mod verification_page;
 mod wall_material;
