@@ -7,8 +7,8 @@ use sedem::case::Case;
 use sedem::diagnostics;
 use sedem::simulation::{RunOptions, Simulation};
 
-/// Largest energy imbalance allowed over a run, as a fraction of the energy
-/// dissipated by its end. The imbalance is kinetic + potential + stored in
+/// Largest energy imbalance allowed over a run at the automatic step, as a
+/// fraction of the energy dissipated by its end. The imbalance is kinetic + potential + stored in
 /// the contacts + dissipated by drag and by the contact laws, less its start
 /// value: energy the run made or lost without booking it. With every loss
 /// booked, what remains is the step's energy error and the springs parting
@@ -25,6 +25,15 @@ const ENERGY_BALANCE: f64 = 1e-3;
 /// At every output time the energy balance must hold within
 /// [`ENERGY_BALANCE`] of the energy dissipated by the end.
 fn run_stably(text: &str) -> (f64, Simulation) {
+    let (max_overlap, sim, imbalance) = run_measured(text);
+    assert!(imbalance.abs() <= ENERGY_BALANCE, "energy imbalance {imbalance:.3e} of the dissipated");
+    (max_overlap, sim)
+}
+
+/// [`run_stably`] without its energy bound: the largest overlap, the
+/// simulation at its end, and the worst energy imbalance over the run as a
+/// fraction of the energy dissipated by its end.
+fn run_measured(text: &str) -> (f64, Simulation, f64) {
     let case = Case::parse(text, "hard").expect("valid case");
     let mut sim = Simulation::new(&case, RunOptions::default()).expect("valid start");
     let n = sim.particles().len();
@@ -58,15 +67,7 @@ fn run_stably(text: &str) -> (f64, Simulation) {
     );
     assert_eq!(sim.particles().len(), n, "particles lost");
     assert!(sim.particles().position.iter().all(|x| x.iter().all(|c| c.is_finite())));
-    assert!(
-        worst.abs() <= ENERGY_BALANCE * dissipated,
-        "energy imbalance {worst:.3e} J, {:.3e} of the {dissipated:.3e} J dissipated (drag {:.3e} J, contacts \
-         {:.3e} J)",
-        worst / dissipated,
-        last.dissipated,
-        last.contact_dissipated
-    );
-    (max_overlap, sim)
+    (max_overlap, sim, worst / dissipated)
 }
 
 /// The paper's modulus with particles ten times smaller (d = 10 um): the
@@ -225,9 +226,22 @@ output_interval = 1.0e-3
 "#;
     let case = Case::parse(text, "hard").expect("valid case");
     let bound = Simulation::new(&case, RunOptions::default()).expect("valid start").figures().stable_step;
-    let at_bound = format!("{text}time_step = {:e}\n", 0.99 * bound);
-    let (max_overlap, sim) = run_stably(&at_bound);
+    let at = |fraction: f64| run_measured(&format!("{text}time_step = {:e}\n", fraction * bound));
+    let (max_overlap, sim, imbalance) = at(0.99);
     assert!(max_overlap < 0.01);
+    // Five steps to a collision: the energy the laws book over a step (the
+    // dashpots and springs at the step's predicted velocities) misses a
+    // part of first order in the step, measured 5.3e-2 of the dissipated
+    // here, 1.5e-2 at 0.3 of the bound and 4.8e-3 at 0.1. A loss booked
+    // wrongly does not fall with the step: it must fall at least twice
+    // over a step three times shorter, and stay under 0.1 at the bound.
+    let (_, _, finer) = at(0.3);
+    assert!(imbalance.abs() < 0.1, "energy imbalance {imbalance:.3e} of the dissipated at the bound");
+    assert!(
+        finer.abs() < 0.5 * imbalance.abs(),
+        "energy imbalance {finer:.3e} of the dissipated at 0.3 of the bound against {imbalance:.3e} at it: \
+         not a step error"
+    );
     let top = sim.particles().position.iter().map(|x| x.z).fold(f64::NEG_INFINITY, f64::max);
     assert!(top < 3.0e-4, "the struck sphere left the bed: z = {top:e} m");
 }

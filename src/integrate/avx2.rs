@@ -212,13 +212,19 @@ pub(super) unsafe fn drift<const SPEED: bool>(
 }
 
 /// Kicks (and with `DRAG` decays) the angular velocities `w` of the slots
-/// `first..` in whole blocks of four, and returns where the scalar loop
-/// takes over.
+/// `first..` in whole blocks of four, adds the rotational energy the decay
+/// took to `dissipated` (slot k to sum k % LANES), and returns where the
+/// scalar loop takes over.
 ///
 /// # Safety
 /// The CPU must have AVX2.
 #[target_feature(enable = "avx2")]
-pub(super) unsafe fn spin<const DRAG: bool>(step: &Spin<'_>, first: usize, w: &mut [Vec3]) -> usize {
+pub(super) unsafe fn spin<const DRAG: bool>(
+    step: &Spin<'_>,
+    first: usize,
+    w: &mut [Vec3],
+    dissipated: &mut [f64; LANES],
+) -> usize {
     let n = w.len();
     let span = first..first + n;
     let (torque, inv_inertia) = (&step.torque[span.clone()], &step.inv_inertia[span.clone()]);
@@ -228,6 +234,8 @@ pub(super) unsafe fn spin<const DRAG: bool>(step: &Spin<'_>, first: usize, w: &m
     let zero = _mm256_setzero_pd();
     let still = Lanes { x: zero, y: zero, z: zero };
     let (owed, half) = (_mm256_set1_pd(step.owed), _mm256_set1_pd(step.half));
+    let one_half = _mm256_set1_pd(0.5);
+    let mut lost = zero;
     for k in (0..blocks).step_by(LANES) {
         let (t, inv) = (load(torque, k), load4(inv_inertia, k));
         let kicked = add(add(load(w, k), scale(t, _mm256_mul_pd(inv, owed))), scale(t, _mm256_mul_pd(inv, half)));
@@ -236,6 +244,9 @@ pub(super) unsafe fn spin<const DRAG: bool>(step: &Spin<'_>, first: usize, w: &m
             let decayed = add(fluid, scale(sub(kicked, fluid), load4(decay, k)));
             // The scalar loop's `inv_inertia > 0.0` (false for NaN).
             let turns = _mm256_cmp_pd::<_CMP_GT_OQ>(inv, zero);
+            let work =
+                _mm256_div_pd(_mm256_mul_pd(one_half, _mm256_sub_pd(dot(kicked, kicked), dot(decayed, decayed))), inv);
+            lost = _mm256_add_pd(lost, _mm256_blendv_pd(zero, work, turns));
             Lanes {
                 x: _mm256_blendv_pd(kicked.x, decayed.x, turns),
                 y: _mm256_blendv_pd(kicked.y, decayed.y, turns),
@@ -245,6 +256,12 @@ pub(super) unsafe fn spin<const DRAG: bool>(step: &Spin<'_>, first: usize, w: &m
             kicked
         };
         store(next, w, k);
+    }
+    let mut partial = [0.0; LANES];
+    // SAFETY: `partial` holds four f64.
+    unsafe { _mm256_storeu_pd(partial.as_mut_ptr(), lost) };
+    for (sum, p) in dissipated.iter_mut().zip(partial) {
+        *sum += p;
     }
     blocks
 }

@@ -241,7 +241,7 @@ impl Integrator {
             run(&step, 0, position, position_low, velocity, speed, drag_impulse)
         };
         if p.rotates() {
-            self.turn(p, dt, owed, body.drag, parallel);
+            report.dissipated += self.turn(p, dt, owed, body.drag, parallel);
         }
         report.max_speed = report.max_speed.sqrt();
         report.max_displacement = report.max_displacement.sqrt();
@@ -257,8 +257,9 @@ impl Integrator {
     /// angular velocities with the contact torque, then (with drag) the
     /// exact decay towards the fluid's spin over `dt` (s):
     /// omega_f + (omega - omega_f) e^(-dt / tau_r), the Stokes torque
-    /// 8 pi mu r^3 (omega_f - omega) integrated exactly.
-    fn turn(&self, p: &mut Particles, dt: f64, owed: f64, drag: bool, parallel: bool) {
+    /// 8 pi mu r^3 (omega_f - omega) integrated exactly. Returns the
+    /// rotational energy the drag took, J.
+    fn turn(&self, p: &mut Particles, dt: f64, owed: f64, drag: bool, parallel: bool) -> f64 {
         let half = 0.5 * dt;
         let Particles { angular_velocity, torque, inv_inertia, fluid_spin, .. } = p;
         // Cut to one length, so that indexing them by a slot needs no bounds
@@ -269,9 +270,9 @@ impl Integrator {
         let fluid_spin = &fluid_spin[..if fluid_spin.len() == n { n } else { 0 }];
         let spin = Spin { torque, inv_inertia, decay, fluid_spin, owed, half, avx2: self.avx2 };
         if parallel {
-            angular_velocity.par_chunks_mut(CHUNK).enumerate().for_each(|(c, w)| spin.range(c * CHUNK, w, drag));
+            angular_velocity.par_chunks_mut(CHUNK).enumerate().map(|(c, w)| spin.range(c * CHUNK, w, drag)).sum()
         } else {
-            spin.range(0, angular_velocity, drag);
+            spin.range(0, angular_velocity, drag)
         }
     }
 
@@ -328,30 +329,42 @@ impl Spin<'_> {
     /// Kicks (and with `drag` decays) the angular velocities `w` of the
     /// slots `first..first + w.len()`: whole blocks of four in the AVX2
     /// kernel where the CPU has it (the same numbers to the bit), the rest
-    /// one by one.
-    fn range(&self, first: usize, w: &mut [Vec3], drag: bool) {
+    /// one by one. Returns the rotational energy the drag took, J, summed
+    /// as the drift sums its work (slot k into partial sum k % LANES).
+    fn range(&self, first: usize, w: &mut [Vec3], drag: bool) -> f64 {
         let mut start = 0;
+        let mut dissipated = [0.0; LANES];
         #[cfg(target_arch = "x86_64")]
         if self.avx2.is_some() {
             // SAFETY: an `Avx2` exists only where detection found AVX2.
-            start =
-                unsafe { if drag { avx2::spin::<true>(self, first, w) } else { avx2::spin::<false>(self, first, w) } };
+            start = unsafe {
+                if drag {
+                    avx2::spin::<true>(self, first, w, &mut dissipated)
+                } else {
+                    avx2::spin::<false>(self, first, w, &mut dissipated)
+                }
+            };
         }
         for (k, w) in w.iter_mut().enumerate().skip(start) {
-            self.update(first + k, w, drag);
+            dissipated[k % LANES] += self.update(first + k, w, drag);
         }
+        (dissipated[0] + dissipated[1]) + (dissipated[2] + dissipated[3])
     }
 
     /// Kicks slot `k`'s angular velocity `w` (rad/s) and, with `drag`,
-    /// decays it towards the fluid's spin.
+    /// decays it towards the fluid's spin; returns the rotational energy
+    /// the decay took, 1/2 I (|w_kicked|^2 - |w|^2), J.
     #[inline(always)]
-    fn update(&self, k: usize, w: &mut Vec3, drag: bool) {
+    fn update(&self, k: usize, w: &mut Vec3, drag: bool) -> f64 {
         *w += self.torque[k] * (self.inv_inertia[k] * self.owed);
         *w += self.torque[k] * (self.inv_inertia[k] * self.half);
         if drag && self.inv_inertia[k] > 0.0 {
             let spin = self.fluid_spin.get(k).copied().unwrap_or_else(Vec3::zeros);
-            *w = spin + (*w - spin) * self.decay[k];
+            let kicked = *w;
+            *w = spin + (kicked - spin) * self.decay[k];
+            return 0.5 * (kicked.norm_squared() - w.norm_squared()) / self.inv_inertia[k];
         }
+        0.0
     }
 }
 
@@ -586,8 +599,9 @@ mod tests {
             let mut plain = Integrator::default().with_vector_kernels(false);
             let mut vector = Integrator::default();
             for _ in 0..3 {
-                plain.kick_drift(&mut scalar, &body, 1e-6, &[], false, false);
-                vector.kick_drift(&mut wide, &body, 1e-6, &[], false, false);
+                let a = plain.kick_drift(&mut scalar, &body, 1e-6, &[], false, false);
+                let b = vector.kick_drift(&mut wide, &body, 1e-6, &[], false, false);
+                assert_eq!(a.dissipated.to_bits(), b.dissipated.to_bits(), "drag {drag}, coupled {coupled}");
                 // As a run does: the closing half kick is owed to the next step's.
                 plain.defer_kick(1e-6);
                 vector.defer_kick(1e-6);

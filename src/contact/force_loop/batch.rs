@@ -562,13 +562,14 @@ impl Batch {
             let law = SpringSlider { stiffness, damping: 0.0, limit: self.friction[k] * self.load[k] };
             let trial = self.spring.get(k);
             let (spring, force) = tangential::slide(&self.tangential.get(k), &law);
-            // The slider takes the spring energy beyond the limit; the dashpot idles.
+            // The slider takes the spring energy beyond the limit, and the
+            // dashpot idles: its work, booked above as if the contact stuck,
+            // is taken back. Where the dashpot alone carried the force over
+            // the limit, the cut spring is longer than the trial one, and the
+            // energy it gained is booked as a negative loss.
             let damping = self.dashpot[k] * self.tangential_damping[k];
-            // Never negative: where the dashpot alone carries the force over
-            // the limit, the cut spring is longer than the trial one.
-            let slid = (0.5 * stiffness * (trial.norm_squared() - spring.norm_squared())
-                - damping * self.tangential_damped.get(k).norm_squared() * dt)
-                .max(0.0);
+            let slid = 0.5 * stiffness * (trial.norm_squared() - spring.norm_squared())
+                - damping * self.tangential_damped.get(k).norm_squared() * dt;
             self.spring.set(k, if take { spring } else { trial });
             self.tangential.set(k, if take { force } else { self.tangential.get(k) });
             self.dissipated[k] += if take { slid } else { 0.0 };
