@@ -23,7 +23,7 @@ pub struct ContactState {
 
 impl ContactState {
     /// The same contact seen from the other body: both springs change sign.
-    pub fn reversed(self) -> ContactState {
+    pub(crate) fn reversed(self) -> ContactState {
         ContactState { spring: -self.spring, rolling: -self.rolling, ..self }
     }
 }

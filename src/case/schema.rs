@@ -2,8 +2,38 @@
 //! its unit and default. `deny_unknown_fields` on every table, so that a
 //! misspelt key is an error, not a silent default.
 
-use crate::fluid::drag::DragLaw;
 use serde::Deserialize;
+
+/// The voidage correction of the drag (its closures: `fluid::drag`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum DragLaw {
+    /// f = 1: single-particle Stokes drag (the paper's law).
+    #[default]
+    Stokes,
+    /// Di Felice (1994), Int. J. Multiphase Flow 20, 153: f = eps^(1 - chi),
+    /// chi = 3.7 - 0.65 exp(-(1.5 - log10 Re)^2 / 2), Re = rho d eps |u - v| / mu.
+    /// The Stokes drag coefficient is kept (Di Felice's Dallavalle C_d
+    /// tends to 0.96 x Stokes as Re -> 0; CFDEMcoupling's DiFeliceDrag and
+    /// MFiX use the same exponent form).
+    DiFelice,
+    /// Dense beds: Carman–Kozeny, dp/L = 180 mu U (1-eps)^2 / (eps^3 d^2),
+    /// which per particle is f = 10 (1 - eps) / eps; in dilute regions
+    /// Wen & Yu's f = eps^-2.65 (Gidaspow's dilute branch). The larger of
+    /// the two is taken, so the law is continuous (they meet at eps ~ 0.875).
+    CarmanKozeny,
+}
+
+impl DragLaw {
+    /// Name as in the case file.
+    pub fn name(self) -> &'static str {
+        match self {
+            DragLaw::Stokes => "stokes",
+            DragLaw::DiFelice => "di_felice",
+            DragLaw::CarmanKozeny => "carman_kozeny",
+        }
+    }
+}
 
 /// What a face of the domain box does to particles.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]

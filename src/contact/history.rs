@@ -1,7 +1,6 @@
-//! Contact history: the state a contact carries from step to step (the
-//! tangential spring, the rolling spring) and its hand-over across
-//! neighbour-list rebuilds, which permute the slots and rebuild the pair
-//! list.
+//! Contact history: the pairs' [`ContactState`]s beside the neighbour list,
+//! and their hand-over across neighbour-list rebuilds, which permute the
+//! slots and rebuild the pair list.
 //!
 //! A pair's state sits beside its entry in the half list
 //! ([`NeighborList::later_of`]), so the force loop reads and writes it in

@@ -4,9 +4,9 @@
 //! `damping`, `tangential` (sliding friction) and `rolling`, the normal law
 //! being Hertz or Hertz with adhesion (DMT, JKR; see [`normal`]).
 //! The force loop is generic over the damping law, over whether the step
-//! control needs contact statistics, and over whether any law with history
-//! (tangential, rolling, adhesion) is on; the [`ContactModel`] picks the
-//! instance once per step. A case without those laws runs the loop of the
+//! control needs contact statistics, over whether any law with history
+//! (tangential, rolling, adhesion) is on, and over the normal law; the
+//! [`ContactModel`] picks the instance once per step. A case without those laws runs the loop of the
 //! paper's model, which stores no contact history and no rotation. The full
 //! loop gathers its touching contacts into batches (`force_loop::batch`) and
 //! runs each law that is on over a batch in a loop of its own; a law that is
@@ -28,10 +28,10 @@ use crate::neighbors::NeighborList;
 use crate::particles::Particles;
 use crate::simd::Avx2;
 use crate::walls::Domain;
-use crate::with_normal_law;
 use damping::{Undamped, Viscoelastic};
 use force_loop::{LoopOutput, Motion, Scratch, Step, forces};
 use history::{Carried, PairHistory};
+use normal::with_normal_law;
 use normal::{Hertz, NormalLaw, PairSurface};
 pub use table::{PairTable, Surface};
 

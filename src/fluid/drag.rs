@@ -8,28 +8,9 @@
 //! close to Richardson–Zaki's eps^4.65 (docs/verification.md, hindered settling).
 //! Sources are cross-checked in docs/model.md.
 
-use serde::Deserialize;
+pub use crate::case::DragLaw;
 
-/// The voidage correction of the drag.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
-#[serde(rename_all = "snake_case")]
-pub enum DragLaw {
-    /// f = 1: single-particle Stokes drag (the paper's law).
-    #[default]
-    Stokes,
-    /// Di Felice (1994), Int. J. Multiphase Flow 20, 153: f = eps^(1 - chi),
-    /// chi = 3.7 - 0.65 exp(-(1.5 - log10 Re)^2 / 2), Re = rho d eps |u - v| / mu.
-    /// The Stokes drag coefficient is kept (Di Felice's Dallavalle C_d
-    /// tends to 0.96 x Stokes as Re -> 0; CFDEMcoupling's DiFeliceDrag and
-    /// MFiX use the same exponent form).
-    DiFelice,
-    /// Dense beds: Carman–Kozeny, dp/L = 180 mu U (1-eps)^2 / (eps^3 d^2),
-    /// which per particle is f = 10 (1 - eps) / eps; in dilute regions
-    /// Wen & Yu's f = eps^-2.65 (Gidaspow's dilute branch). The larger of
-    /// the two is taken, so the law is continuous (they meet at eps ~ 0.875).
-    CarmanKozeny,
-}
-
+/// The closures of the laws the case names.
 impl DragLaw {
     /// Correction factor f at porosity `eps` and particle Reynolds number
     /// `re` = rho d eps |u - v| / mu.
@@ -50,15 +31,6 @@ impl DragLaw {
     /// Whether the factor depends on the Reynolds number.
     pub fn needs_reynolds(self) -> bool {
         self == DragLaw::DiFelice
-    }
-
-    /// Name as in the case file.
-    pub fn name(self) -> &'static str {
-        match self {
-            DragLaw::Stokes => "stokes",
-            DragLaw::DiFelice => "di_felice",
-            DragLaw::CarmanKozeny => "carman_kozeny",
-        }
     }
 }
 

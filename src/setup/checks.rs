@@ -11,7 +11,7 @@ use crate::walls::Domain;
 /// separation distance: a made JKR contact holds out to it, and a list
 /// rebuilt while it is stretched that far must still hold the pair.
 /// `d_max` is the largest diameter, m.
-pub fn check_skin(contact: &ContactModel, skin: f64, d_max: f64) -> Result<(), CaseError> {
+pub(crate) fn check_skin(contact: &ContactModel, skin: f64, d_max: f64) -> Result<(), CaseError> {
     if contact.reach() >= skin {
         return Err(CaseError::new(
             "run.neighbor_skin",
@@ -28,7 +28,7 @@ pub fn check_skin(contact: &ContactModel, skin: f64, d_max: f64) -> Result<(), C
 
 /// Refuses a periodic axis shorter than twice the largest diameter `d_max`
 /// plus the skin (m): the minimum image would miss neighbours.
-pub fn check_periodic(domain: &Domain, d_max: f64, skin: f64) -> Result<(), CaseError> {
+pub(crate) fn check_periodic(domain: &Domain, d_max: f64, skin: f64) -> Result<(), CaseError> {
     for axis in 0..3 {
         let length = domain.lengths()[axis];
         if domain.periodic[axis] && length < 2.0 * (d_max + skin) {
@@ -48,7 +48,7 @@ pub fn check_periodic(domain: &Domain, d_max: f64, skin: f64) -> Result<(), Case
 /// The step policy of a case (`time_step`, s, overrides the case's), the
 /// step it starts with and why; a fixed step beyond the stability bound of
 /// `figures` is refused.
-pub fn step_policy(
+pub(crate) fn step_policy(
     case: &Case,
     time_step: Option<f64>,
     figures: &CaseFigures,

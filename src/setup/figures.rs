@@ -4,11 +4,11 @@
 
 use crate::case::{AdhesionLaw, Case, RollingLaw, TangentialLaw};
 use crate::contact::ContactModel;
+use crate::contact::normal::with_normal_law;
 use crate::contact::normal::{self, NormalLaw, PairSurface};
 use crate::integrate::BodyForces;
 use crate::particles::Particles;
 use crate::walls::Domain;
-use crate::with_normal_law;
 
 /// Derived figures of a case: what `sedem check` prints.
 #[derive(Debug, Clone)]
@@ -52,7 +52,7 @@ fn smallest_particle(p: &Particles) -> Option<usize> {
 
 /// (K/m*)^2 of the stiffest pair the particles can form (a smallest
 /// particle against a smallest particle or against a wall).
-pub fn stiffest_measure(p: &Particles, contact: &ContactModel) -> f64 {
+pub(crate) fn stiffest_measure(p: &Particles, contact: &ContactModel) -> f64 {
     let (pair, wall) = stiffest_measures(p, contact);
     pair.max(wall)
 }
@@ -107,14 +107,15 @@ fn adhesive_collision_time(p: &Particles, contact: &ContactModel, pair_speed: f6
     let (r, m) = (p.radius[k], p.mass[k]);
     let collision = |reduced_radius: f64, reduced_mass: f64, speed: f64| {
         let pair = PairSurface { modulus, reduced_radius, work };
-        with_normal_law!(contact.laws.adhesion, Law => Law::collision_time(&pair, reduced_mass, speed))
+        with_normal_law!(contact.laws.adhesion, Law => Law::adhesive_collision_time(&pair, reduced_mass, speed))
     };
     collision(0.5 * r, 0.5 * m, pair_speed).min(collision(r, m, wall_speed))
 }
 
-/// The figures of a case at its start (the step and its reason are filled
-/// in by [`super::checks::step_policy`]).
-pub fn derive_figures(
+/// The figures of a case at its start (the step and its reason are left
+/// empty: [`super::checks::step_policy`] gives them, and the simulation
+/// fills them in).
+pub(crate) fn derive_figures(
     case: &Case,
     p: &Particles,
     body: &BodyForces,

@@ -43,7 +43,7 @@ pub fn case_grid(case: &Case, domain: &Domain, d_max: f64) -> Result<Grid, CaseE
 
 /// Builds the coupled fluid of a case: the grid over the domain, the
 /// fluid step and its limits, and the fluid at rest around the particles.
-pub fn coupled_fluid(
+pub(crate) fn coupled_fluid(
     case: &Case,
     domain: &Domain,
     particles: &mut Particles,

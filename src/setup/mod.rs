@@ -3,7 +3,7 @@
 //! their body forces, the derived figures and start-up checks
 //! (`figures`, `checks`), the coupled fluid and the layer's grid (`fluid`).
 
-pub mod checks;
+pub(crate) mod checks;
 pub mod figures;
 pub mod fluid;
 
@@ -23,7 +23,7 @@ use std::collections::HashMap;
 /// material (none on fixed ones) and Stokes drag where the fluid is
 /// viscous. Fixed particles get no inverse mass (no kick moves them) and,
 /// with drag, every particle its Stokes relaxation time.
-pub fn body_forces(case: &Case, particles: &mut Particles) -> BodyForces {
+pub(crate) fn body_forces(case: &Case, particles: &mut Particles) -> BodyForces {
     let fluid = &case.file.fluid;
     let gravity_vec = Vec3::from(case.file.gravity);
     let buoyant = |m: &MaterialSpec| gravity_vec * (1.0 - fluid.density.unwrap_or(0.0) / m.density);
@@ -45,7 +45,7 @@ pub fn body_forces(case: &Case, particles: &mut Particles) -> BodyForces {
 /// The filtration layer's grid and criteria, for cases with fields or a
 /// filter (None otherwise): the coupled fluid's grid, or the grid of
 /// `fluid.cell_size` in a decoupled run. `d_max` is the largest diameter, m.
-pub fn layer_spec(
+pub(crate) fn layer_spec(
     case: &Case,
     domain: &Domain,
     fluid: Option<&Fluid>,

@@ -21,9 +21,11 @@ mod held;
 mod rest;
 mod timing;
 
-pub use timing::{Counters, SAMPLE_EVERY};
+pub use crate::setup::figures::CaseFigures;
+pub use timing::Counters;
 
 use crate::case::{Case, CaseError};
+use crate::contact::history::Carried;
 use crate::contact::{ContactModel, ContactStats, Horizon, closing_time};
 use crate::feed::Feed;
 use crate::fluid::Fluid;
@@ -32,7 +34,7 @@ use crate::integrate::{BodyForces, DriftReport, Integrator};
 use crate::layer::{self, LayerSpec, LayerState};
 use crate::neighbors::NeighborList;
 use crate::particles::Particles;
-use crate::setup::figures::{CaseFigures, derive_figures, stiffest_measure};
+use crate::setup::figures::{derive_figures, stiffest_measure};
 use crate::setup::{self, checks};
 use crate::step_control::{StepControl, StepPolicy};
 use crate::walls::Domain;
@@ -363,7 +365,8 @@ impl Simulation {
 
     /// Contact forces (and torques) after a step of `dt` (s); springs with
     /// history advance by the drift of that step, so `dt = 0` evaluates the
-    /// present state without changing it.
+    /// present state without advancing them (it counts as an evaluation for
+    /// the contacts' history, and stamps first contacts).
     pub fn compute_forces(&mut self, dt: f64) -> ContactStats {
         let auto = matches!(self.step_control.policy, StepPolicy::Auto { .. });
         // Closing times beyond four steps cannot limit the next step, which
@@ -384,23 +387,40 @@ impl Simulation {
     /// Rebuilds the neighbour list now: wraps the centres, drops particles
     /// that left, sorts the slots by cell and carries the contact history
     /// over (the step does this whenever a particle has moved half a skin).
-    pub fn rebuild_neighbors(&mut self) {
-        self.rearrange(|_| {});
-    }
-
-    /// Changes the particles by hand between steps (moves them, reorders
-    /// their slots), then rebuilds the neighbour list as
-    /// [`Self::rebuild_neighbors`] does; the forces are those of the old
-    /// state until [`Self::compute_forces`] runs.
     ///
     /// The carry reads the old list, whose slots name particles through the
-    /// ids they had when it was built: it runs before the change and before
-    /// the particles that left are removed (which shifts the later slots).
-    /// Particles appended since (the feed) sit beyond the old list's slots
-    /// and have no contacts in it.
+    /// ids they had when it was built: it runs before the particles that
+    /// left are removed (which shifts the later slots). Particles appended
+    /// since (the feed) sit beyond the old list's slots and have no
+    /// contacts in it.
+    fn rebuild_neighbors(&mut self) {
+        let carried = self.contact.carry_history(&self.neighbors, &self.particles.id);
+        self.relist(carried);
+    }
+
+    /// Changes the particles by hand between steps, then rebuilds the
+    /// neighbour list with the contact history carried over, as the step
+    /// does. `change` may move the particles, set their velocities and spins
+    /// and reorder their slots ([`Particles::permute`]); it may not add,
+    /// remove or rename particles (the ids must stay a permutation of the
+    /// ones before). The forces stay those of the old state until
+    /// [`Self::compute_forces`] runs.
+    ///
+    /// # Panics
+    /// If `change` added, removed or renamed a particle.
     pub fn rearrange(&mut self, change: impl FnOnce(&mut Particles)) {
         let carried = self.contact.carry_history(&self.neighbors, &self.particles.id);
+        let mut before = self.particles.id.clone();
         change(&mut self.particles);
+        let mut after = self.particles.id.clone();
+        before.sort_unstable();
+        after.sort_unstable();
+        assert!(before == after, "a rearrangement may move and reorder the particles, not add, remove or rename them");
+        self.relist(carried);
+    }
+
+    /// The rebuild after the history was carried (see [`Self::rebuild_neighbors`]).
+    fn relist(&mut self, carried: Option<Carried>) {
         for x in &mut self.particles.position {
             self.domain.wrap(x);
         }
@@ -420,9 +440,11 @@ impl Simulation {
     }
 
     /// Sets the effective gravity (m/s^2) of material `material`: a load
-    /// changed in the middle of a run.
+    /// changed in the middle of a run. The automatic step then looks ahead
+    /// with the larger of the case's gravity and this one.
     pub fn set_effective_gravity(&mut self, material: usize, gravity: Vec3) {
         self.body.gravity[material] = gravity;
+        self.step_control.gravity = self.step_control.gravity.max(gravity.norm());
     }
 
     /// Starts each pressure solve from the previous pressure (`true`, the
@@ -576,10 +598,5 @@ impl Simulation {
     /// Smallest step taken so far, s.
     pub fn smallest_step(&self) -> f64 {
         self.smallest_step
-    }
-
-    /// Whether the particle arrays are processed on the rayon pool.
-    pub fn parallel(&self) -> bool {
-        self.parallel
     }
 }

@@ -27,7 +27,7 @@ pub struct Counters {
 }
 
 /// One step in this many is timed.
-pub const SAMPLE_EVERY: u64 = 16;
+pub(super) const SAMPLE_EVERY: u64 = 16;
 
 impl Counters {
     /// Estimated total time of a stage over `steps` steps.

@@ -709,7 +709,7 @@ mod tests {
     use super::*;
     use crate::case::AdhesionLaw;
     use crate::contact::damping::Viscoelastic;
-    use crate::with_normal_law;
+    use crate::contact::normal::with_normal_law;
 
     /// A batch of contacts in every regime the laws branch on (new and
     /// continuing, sticking and sliding, springs to turn, adhesive pull).
@@ -849,7 +849,7 @@ mod tests {
 
     /// The AVX2 lanes give the scalar numbers to the bit, for every law.
     #[test]
-    fn wide_lanes_match_the_scalar_laws() {
+    fn avx2_lanes_match_the_scalar_laws() {
         let Some(avx2) = Avx2::detect() else {
             return;
         };

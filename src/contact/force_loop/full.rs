@@ -42,7 +42,7 @@ impl<Law: NormalLaw> ForceLoop<'_, Law> {
         &self,
         span: &mut Span<'_>,
         pending: &mut Pending,
-        owner: &mut SlotSum,
+        slot_sum: &mut SlotSum,
         i: usize,
         j: usize,
         index: usize,
@@ -71,7 +71,7 @@ impl<Law: NormalLaw> ForceLoop<'_, Law> {
         }
         let held = Held { i: i as u32, j: j as u32, state: state as u32, overlap: h, distance: dist, separation: *n };
         if pending.hold(held) {
-            self.flush_held::<D, TRACK_GAPS, false>(span, pending, owner, stats);
+            self.flush_held::<D, TRACK_GAPS, false>(span, pending, slot_sum, stats);
         }
     }
 
@@ -82,7 +82,7 @@ impl<Law: NormalLaw> ForceLoop<'_, Law> {
         &self,
         span: &mut Span<'_>,
         pending: &mut Pending,
-        owner: &mut SlotSum,
+        slot_sum: &mut SlotSum,
         stats: &mut ContactStats,
     ) {
         let count = pending.held_count;
@@ -101,19 +101,19 @@ impl<Law: NormalLaw> ForceLoop<'_, Law> {
         let (held, states) = (&pending.held[..count], if WALL { &*span.walls } else { &*span.pairs });
         pending.batch.gather::<WALL>(held, &bodies, self.table, states);
         pending.held_count = 0;
-        self.flush::<D, TRACK_GAPS, WALL>(span, pending, owner, stats);
+        self.flush::<D, TRACK_GAPS, WALL>(span, pending, slot_sum, stats);
     }
 
     /// Computes the gathered contacts (against a wall if `WALL`, else
     /// pairs) and applies them in the order they were held: records,
     /// contact states, torques, first contacts, reactions, and the forces
-    /// summed per slot in `owner`.
+    /// summed per slot in `slot_sum`.
     #[inline(never)]
     fn flush<D: NormalDamping, const TRACK_GAPS: bool, const WALL: bool>(
         &self,
         span: &mut Span<'_>,
         pending: &mut Pending,
-        owner: &mut SlotSum,
+        slot_sum: &mut SlotSum,
         stats: &mut ContactStats,
     ) {
         let laws = &self.step.laws;
@@ -148,7 +148,7 @@ impl<Law: NormalLaw> ForceLoop<'_, Law> {
             if !WALL {
                 self.react(span, c.j as usize, out.force, out.torque[1], h, out.approach);
             }
-            owner.add(span, i, out.force);
+            slot_sum.add(span, i, out.force);
         }
         batch.clear();
     }
@@ -160,7 +160,7 @@ impl<Law: NormalLaw> ForceLoop<'_, Law> {
         &self,
         span: &mut Span<'_>,
         pending: &mut Pending,
-        owner: &mut SlotSum,
+        slot_sum: &mut SlotSum,
         i: usize,
         stats: &mut ContactStats,
     ) {
@@ -194,7 +194,7 @@ impl<Law: NormalLaw> ForceLoop<'_, Law> {
                 separation: self.walls[w].normal(),
             };
             if pending.hold(held) {
-                self.flush_held::<D, TRACK_GAPS, true>(span, pending, owner, stats);
+                self.flush_held::<D, TRACK_GAPS, true>(span, pending, slot_sum, stats);
             }
         });
     }

@@ -234,7 +234,7 @@ impl<Law: NormalLaw> ForceLoop<'_, Law> {
         // The pairs write into the span, which holds the list.
         let listed = std::mem::take(&mut span.scratch.hits);
         // The slot whose pair forces are being summed, and their sum.
-        let mut owner = SlotSum::none();
+        let mut slot_sum = SlotSum::none();
         let mut pending = Pending::default();
         for &p in &listed[..hits] {
             let p = p as usize;
@@ -247,7 +247,7 @@ impl<Law: NormalLaw> ForceLoop<'_, Law> {
                 self.full_pair::<D, TRACK_GAPS>(
                     &mut span,
                     &mut pending,
-                    &mut owner,
+                    &mut slot_sum,
                     i,
                     j,
                     first_pair + p,
@@ -257,11 +257,11 @@ impl<Law: NormalLaw> ForceLoop<'_, Law> {
                 );
             } else {
                 let f = self.pair::<D, TRACK_GAPS>(&mut span, i, j, &n, rsum, &mut stats);
-                owner.add(&mut span, i, f);
+                slot_sum.add(&mut span, i, f);
             }
         }
         if FULL {
-            self.flush_held::<D, TRACK_GAPS, false>(&mut span, &mut pending, &mut owner, &mut stats);
+            self.flush_held::<D, TRACK_GAPS, false>(&mut span, &mut pending, &mut slot_sum, &mut stats);
         }
         span.scratch.hits = listed;
         if TRACK_GAPS {
@@ -272,19 +272,19 @@ impl<Law: NormalLaw> ForceLoop<'_, Law> {
                 self.gap::<D>(i, j, self.radius[i] + self.radius[j], n.norm_squared(), &mut stats);
             }
         }
-        owner.finish(&mut span);
+        slot_sum.finish(&mut span);
         for &i in self.neighbors.near_walls(slots.clone()) {
             let i = i as usize;
             if FULL {
-                self.full_walls::<D, TRACK_GAPS>(&mut span, &mut pending, &mut owner, i, &mut stats);
+                self.full_walls::<D, TRACK_GAPS>(&mut span, &mut pending, &mut slot_sum, i, &mut stats);
             } else {
                 let f = self.on_walls::<D, TRACK_GAPS>(&mut span, i, &mut stats);
                 span.force[i - slots.start] += f;
             }
         }
         if FULL {
-            self.flush_held::<D, TRACK_GAPS, true>(&mut span, &mut pending, &mut owner, &mut stats);
-            owner.finish(&mut span);
+            self.flush_held::<D, TRACK_GAPS, true>(&mut span, &mut pending, &mut slot_sum, &mut stats);
+            slot_sum.finish(&mut span);
         }
         stats
     }

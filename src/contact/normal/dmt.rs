@@ -7,6 +7,7 @@ use super::{Lane, NormalLaw, PairSurface, hertz, rising_root};
 use std::f64::consts::PI;
 
 /// DMT pull-off force 2 pi w R* (N).
+#[inline(always)]
 pub fn pull_off(work: f64, reduced_radius: f64) -> f64 {
     2.0 * PI * work * reduced_radius
 }
@@ -49,7 +50,7 @@ impl NormalLaw for Dmt {
         (hertz::energy(stiffness, h_plus) - pull * h_plus, hertz - pull, None)
     }
 
-    fn collision_time(pair: &PairSurface, reduced_mass: f64, speed: f64) -> f64 {
+    fn adhesive_collision_time(pair: &PairSurface, reduced_mass: f64, speed: f64) -> f64 {
         let stiffness = hertz::stiffness(pair.modulus, pair.reduced_radius);
         let pull = pull_off(pair.work, pair.reduced_radius);
         let peak = peak_overlap(stiffness, pull, reduced_mass, speed);

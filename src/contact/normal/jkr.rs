@@ -4,12 +4,14 @@
 //! F = 4 E* a^3 / (3 R*) - sqrt(8 pi w E* a^3). The pull-off force is
 //! 3/2 pi w R*; a contact, once made at delta = 0, holds down to the
 //! negative overlap delta_c = -a0^2 / (2 6^(1/3) R*), a0^3 = 9 pi w R*^2 / (2 E*).
-//! LAMMPS's `jkr` normal law is the same model.
+//! LAMMPS's `jkr` normal law has the same force; it breaks a contact at
+//! the pull-off force, where sedem holds it to delta_c.
 
 use super::{Lane, NormalLaw, PairSurface, rising_root};
 use std::f64::consts::PI;
 
 /// JKR pull-off force 3/2 pi w R* (N).
+#[inline(always)]
 pub fn pull_off(work: f64, reduced_radius: f64) -> f64 {
     1.5 * PI * work * reduced_radius
 }
@@ -251,7 +253,7 @@ impl NormalLaw for Jkr {
         (jkr.potential(a), jkr.force(a), Some(a))
     }
 
-    fn collision_time(pair: &PairSurface, reduced_mass: f64, speed: f64) -> f64 {
+    fn adhesive_collision_time(pair: &PairSurface, reduced_mass: f64, speed: f64) -> f64 {
         let spring = 1.5 * pair.modulus * JkrContact::of(pair).peak_radius(reduced_mass, speed);
         PI * (reduced_mass / spring).sqrt()
     }

@@ -94,7 +94,7 @@ pub trait NormalLaw: Send + Sync + 'static {
     /// reduced mass `reduced_mass` (kg) closing at `speed` (m/s), drawn in
     /// by the law's pull (infinite for a law without pull: Hertz's own
     /// collision time then rules).
-    fn collision_time(pair: &PairSurface, reduced_mass: f64, speed: f64) -> f64 {
+    fn adhesive_collision_time(pair: &PairSurface, reduced_mass: f64, speed: f64) -> f64 {
         let _ = (pair, reduced_mass, speed);
         f64::INFINITY
     }
@@ -103,25 +103,25 @@ pub trait NormalLaw: Send + Sync + 'static {
 /// Evaluates `$body` with `$law` the type of the normal law that the
 /// case's `contact.adhesion` (`$choice`, a [`crate::case::AdhesionLaw`])
 /// names: the one place a new law is added to the dispatch.
-#[macro_export]
 macro_rules! with_normal_law {
     ($choice:expr, $law:ident => $body:expr) => {
         match $choice {
-            $crate::case::AdhesionLaw::Off => {
-                type $law = $crate::contact::normal::Hertz;
+            crate::case::AdhesionLaw::Off => {
+                type $law = crate::contact::normal::Hertz;
                 $body
             }
-            $crate::case::AdhesionLaw::Dmt => {
-                type $law = $crate::contact::normal::Dmt;
+            crate::case::AdhesionLaw::Dmt => {
+                type $law = crate::contact::normal::Dmt;
                 $body
             }
-            $crate::case::AdhesionLaw::Jkr => {
-                type $law = $crate::contact::normal::Jkr;
+            crate::case::AdhesionLaw::Jkr => {
+                type $law = crate::contact::normal::Jkr;
                 $body
             }
         }
     };
 }
+pub(crate) use with_normal_law;
 
 /// The root of `f` above `low`, where `f` rises from below zero through
 /// it, by bisection from a bracket found by doubling from `start` (> 0).
