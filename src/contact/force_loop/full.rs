@@ -32,13 +32,13 @@ impl Pending {
     }
 }
 
-impl<Law: NormalLaw> ForceLoop<'_, Law> {
+impl ForceLoop<'_> {
     /// The full loop's pair `i`, `j` (pair index `index`), near or in
     /// contact: held for the batch if it holds (gathered and computed when
     /// the batch is full), else timed as a gap.
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
-    pub(super) fn full_pair<D: NormalDamping, const TRACK_GAPS: bool>(
+    pub(super) fn full_pair<D: NormalDamping, const TRACK_GAPS: bool, Law: NormalLaw>(
         &self,
         span: &mut Span<'_>,
         pending: &mut Pending,
@@ -71,14 +71,14 @@ impl<Law: NormalLaw> ForceLoop<'_, Law> {
         }
         let held = Held { i: i as u32, j: j as u32, state: state as u32, overlap: h, distance: dist, separation: *n };
         if pending.hold(held) {
-            self.flush_held::<D, TRACK_GAPS, false>(span, pending, slot_sum, stats);
+            self.flush_held::<D, TRACK_GAPS, false, Law>(span, pending, slot_sum, stats);
         }
     }
 
     /// Fills the batch's lanes from the held contacts (against a wall if
     /// `WALL`, else pairs), then [`Self::flush`]es it.
     #[inline(never)]
-    pub(super) fn flush_held<D: NormalDamping, const TRACK_GAPS: bool, const WALL: bool>(
+    pub(super) fn flush_held<D: NormalDamping, const TRACK_GAPS: bool, const WALL: bool, Law: NormalLaw>(
         &self,
         span: &mut Span<'_>,
         pending: &mut Pending,
@@ -101,7 +101,7 @@ impl<Law: NormalLaw> ForceLoop<'_, Law> {
         let (held, states) = (&pending.held[..count], if WALL { &*span.walls } else { &*span.pairs });
         pending.batch.gather::<WALL>(held, &bodies, self.table, states);
         pending.held_count = 0;
-        self.flush::<D, TRACK_GAPS, WALL>(span, pending, slot_sum, stats);
+        self.flush::<D, TRACK_GAPS, WALL, Law>(span, pending, slot_sum, stats);
     }
 
     /// Computes the gathered contacts (against a wall if `WALL`, else
@@ -109,7 +109,7 @@ impl<Law: NormalLaw> ForceLoop<'_, Law> {
     /// contact states, torques, first contacts, reactions, and the forces
     /// summed per slot in `slot_sum`.
     #[inline(never)]
-    fn flush<D: NormalDamping, const TRACK_GAPS: bool, const WALL: bool>(
+    fn flush<D: NormalDamping, const TRACK_GAPS: bool, const WALL: bool, Law: NormalLaw>(
         &self,
         span: &mut Span<'_>,
         pending: &mut Pending,
@@ -156,7 +156,7 @@ impl<Law: NormalLaw> ForceLoop<'_, Law> {
     /// The full loop's wall contacts of `i`: held for the batch as
     /// [`Self::full_pair`] holds pairs.
     #[inline(never)]
-    pub(super) fn full_walls<D: NormalDamping, const TRACK_GAPS: bool>(
+    pub(super) fn full_walls<D: NormalDamping, const TRACK_GAPS: bool, Law: NormalLaw>(
         &self,
         span: &mut Span<'_>,
         pending: &mut Pending,
@@ -194,7 +194,7 @@ impl<Law: NormalLaw> ForceLoop<'_, Law> {
                 separation: self.walls[w].normal(),
             };
             if pending.hold(held) {
-                self.flush_held::<D, TRACK_GAPS, true>(span, pending, slot_sum, stats);
+                self.flush_held::<D, TRACK_GAPS, true, Law>(span, pending, slot_sum, stats);
             }
         });
     }

@@ -22,7 +22,6 @@ use crate::simd::Avx2;
 use crate::walls::{Domain, Wall};
 use full::Pending;
 use rayon::prelude::*;
-use std::marker::PhantomData;
 
 /// Where the force loop writes.
 pub(super) struct LoopOutput<'a> {
@@ -185,7 +184,7 @@ struct Span<'a> {
 }
 
 /// Everything the force loop reads.
-struct ForceLoop<'a, Law> {
+struct ForceLoop<'a> {
     table: &'a PairTable,
     neighbors: &'a NeighborList,
     walls: &'a [Wall],
@@ -205,11 +204,9 @@ struct ForceLoop<'a, Law> {
     /// Full loop: each particle's [`Motion`] for this step.
     motion: &'a [Motion],
     step: Step<'a>,
-    /// The case's normal law, for which the loop is compiled.
-    law: PhantomData<Law>,
 }
 
-impl<Law: NormalLaw> ForceLoop<'_, Law> {
+impl ForceLoop<'_> {
     /// Velocity of slot `k` as damping laws see it (see [`ContactModel::compute`]).
     #[inline(always)]
     fn predicted<D: NormalDamping>(&self, k: usize) -> Vec3 {
@@ -221,7 +218,10 @@ impl<Law: NormalLaw> ForceLoop<'_, Law> {
     /// gaps it listed, then the walls. A slot's own pair forces are summed
     /// apart and added once, after the reactions of the earlier slots, then
     /// its walls' force.
-    fn run<D: NormalDamping, const TRACK_GAPS: bool, const FULL: bool>(&self, span: Span<'_>) -> ContactStats {
+    fn run<D: NormalDamping, const TRACK_GAPS: bool, const FULL: bool, Law: NormalLaw>(
+        &self,
+        span: Span<'_>,
+    ) -> ContactStats {
         span.force.fill(Vec3::zeros());
         span.torque.fill(Vec3::zeros());
         span.scratch.spill.clear();
@@ -244,7 +244,7 @@ impl<Law: NormalLaw> ForceLoop<'_, Law> {
             let n = self.image.separation(&self.position[i], &self.position[j]);
             let rsum = self.radius[i] + self.radius[j];
             if FULL {
-                self.full_pair::<D, TRACK_GAPS>(
+                self.full_pair::<D, TRACK_GAPS, Law>(
                     &mut span,
                     &mut pending,
                     &mut slot_sum,
@@ -261,7 +261,7 @@ impl<Law: NormalLaw> ForceLoop<'_, Law> {
             }
         }
         if FULL {
-            self.flush_held::<D, TRACK_GAPS, false>(&mut span, &mut pending, &mut slot_sum, &mut stats);
+            self.flush_held::<D, TRACK_GAPS, false, Law>(&mut span, &mut pending, &mut slot_sum, &mut stats);
         }
         span.scratch.hits = listed;
         if TRACK_GAPS {
@@ -276,14 +276,14 @@ impl<Law: NormalLaw> ForceLoop<'_, Law> {
         for &i in self.neighbors.near_walls(slots.clone()) {
             let i = i as usize;
             if FULL {
-                self.full_walls::<D, TRACK_GAPS>(&mut span, &mut pending, &mut slot_sum, i, &mut stats);
+                self.full_walls::<D, TRACK_GAPS, Law>(&mut span, &mut pending, &mut slot_sum, i, &mut stats);
             } else {
                 let f = self.on_walls::<D, TRACK_GAPS>(&mut span, i, &mut stats);
                 span.force[i - slots.start] += f;
             }
         }
         if FULL {
-            self.flush_held::<D, TRACK_GAPS, true>(&mut span, &mut pending, &mut slot_sum, &mut stats);
+            self.flush_held::<D, TRACK_GAPS, true, Law>(&mut span, &mut pending, &mut slot_sum, &mut stats);
             slot_sum.finish(&mut span);
         }
         stats
@@ -554,7 +554,7 @@ pub(super) fn forces<D: NormalDamping, const TRACK_GAPS: bool, const FULL: bool,
     }
     let (velocity, inv_mass, material, angular_velocity, inv_inertia) =
         (kinematics.velocity, kinematics.inv_mass, kinematics.material, kinematics.spin, kinematics.inv_inertia);
-    let run: ForceLoop<'_, Law> = ForceLoop {
+    let run = ForceLoop {
         table,
         neighbors,
         walls: &domain.walls,
@@ -571,7 +571,6 @@ pub(super) fn forces<D: NormalDamping, const TRACK_GAPS: bool, const FULL: bool,
         predicted,
         motion,
         step,
-        law: PhantomData,
     };
     let walls = domain.walls.len();
     let stats = if step.parallel {
@@ -613,7 +612,7 @@ pub(super) fn forces<D: NormalDamping, const TRACK_GAPS: bool, const FULL: bool,
         }
         spans
             .into_par_iter()
-            .map(|span| run.run::<D, TRACK_GAPS, FULL>(span))
+            .map(|span| run.run::<D, TRACK_GAPS, FULL, Law>(span))
             .reduce(ContactStats::none, ContactStats::merge)
     } else {
         scratch.resize_with(1, Scratch::default);
@@ -627,7 +626,7 @@ pub(super) fn forces<D: NormalDamping, const TRACK_GAPS: bool, const FULL: bool,
             pairs,
             walls: wall_contacts,
         };
-        run.run::<D, TRACK_GAPS, FULL>(span)
+        run.run::<D, TRACK_GAPS, FULL, Law>(span)
     };
     for r in scratch.iter().flat_map(|s| &s.spill) {
         out[r.slot as usize] -= r.force;

@@ -3,7 +3,7 @@
 
 use super::{ContactStats, ForceLoop, Measured, Span, record, stamp_first_contact};
 use crate::contact::damping::NormalDamping;
-use crate::contact::normal::{self, NormalLaw};
+use crate::contact::normal;
 use crate::geometry::Vec3;
 use crate::geometry::overlap;
 
@@ -61,7 +61,7 @@ fn contact_force<D: NormalDamping, const ADAPTIVE: bool>(
     (c.unit * magnitude, approach)
 }
 
-impl<Law: NormalLaw> ForceLoop<'_, Law> {
+impl ForceLoop<'_> {
     /// Force on `i` from the later slot `j` at separation `n` (m), whose
     /// centres are closer than `rsum` (m), with the reaction on `j`.
     #[allow(clippy::too_many_arguments)]
