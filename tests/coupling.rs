@@ -6,8 +6,8 @@ use sedem::simulation::Simulation;
 use sedem::verify::coupling;
 use sedem::verify::page::{self, Group};
 
-/// Within 5 % of Stokes–Hasimoto at cells of 3, 4 and 6 diameters (the
-/// issue's bar; measured ~0.2 %), thanks to the self-induced velocity
+/// Within 5 % of Stokes–Hasimoto at cells of 3, 4 and 6 diameters
+/// (measured ~0.2 %), thanks to the self-induced velocity
 /// correction; without it the particle settles ~15-30 % too fast at 3-4 d.
 /// `docs/verification.md` shows the corrected runs' numbers.
 #[test]

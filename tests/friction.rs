@@ -74,7 +74,10 @@ fn run_to(sim: &mut Simulation, time: f64, mut observe: impl FnMut(&Simulation))
 /// the overlap (h/r ~ 1.4e-5 here: the lever is r - h, the centre sinks by
 /// h while sliding): tolerance 1e-4. t* is measured where the slip speed
 /// v - omega (r - h) changes sign; the tangential spring builds up in
-/// ~1e-7 s of the 5 ms: tolerance 1e-3.
+/// ~1e-7 s of the 5 ms: tolerance 1e-3. The contact laws dissipate the
+/// kinetic energy lost, 2/7 of the start's, whatever the friction law:
+/// tolerance 1e-3 (the normal dashpot's share, settling the sphere into the
+/// floor at the start, is a few 1e-4 of it).
 #[test]
 fn sliding_sphere_comes_to_rolling_at_five_sevenths() {
     let (v0, mu) = (0.05, 0.3);
@@ -102,6 +105,32 @@ fn sliding_sphere_comes_to_rolling_at_five_sevenths() {
     assert!((t_star / expected_time - 1.0).abs() < 1e-3, "t* off by {:.3e}", t_star / expected_time - 1.0);
     assert!((v / (5.0 / 7.0 * v0) - 1.0).abs() < 1e-4, "v off by {:.3e}", v / (5.0 / 7.0 * v0) - 1.0);
     assert!((roll / v - 1.0).abs() < 1e-4, "still slipping: omega r / v - 1 = {:.3e}", roll / v - 1.0);
+    let lost = 2.0 / 7.0 * 0.5 * sim.particles().mass[0] * v0 * v0;
+    let booked = sim.contact_dissipated();
+    assert!((booked / lost - 1.0).abs() < 1e-3, "the contact booked {booked:.4e} J of the {lost:.4e} J lost");
+}
+
+/// A sphere spinning on the floor about a horizontal axis, without sliding
+/// friction, is stopped by the EPSD rolling spring at its cap: the contact
+/// laws dissipate the spin's energy 1/2 I omega^2, and the energy balance
+/// (kinetic, potential and stored in the springs, against the booked
+/// losses) closes within 1e-3 of it (its residual is the step's energy
+/// error and the rest left in the spring at the end).
+#[test]
+fn epsd_cap_books_the_spin_it_stops() {
+    let omega = 20.0;
+    let text = on_floor([0.0, 0.0, -G], "rolling_friction = 0.1", "rolling = \"epsd\"", [0.0; 3], [0.0, omega, 0.0]);
+    let mut sim = simulation(&text);
+    let start = sedem::diagnostics::measure(&sim).mechanical();
+    // mu_r R F_n / I = 0.25 g / R stops it in omega R / (0.25 g) = 4 ms.
+    run_to(&mut sim, 8e-3, |_| {});
+    let snap = sedem::diagnostics::measure(&sim);
+    let spin = 0.5 * 0.4 * sim.particles().mass[0] * R * R * omega * omega;
+    assert!(sim.particles().angular_velocity[0].norm() < 1e-3 * omega, "still spinning");
+    let imbalance = snap.mechanical() + snap.total_dissipated() - start;
+    assert!(imbalance.abs() < 1e-3 * spin, "energy imbalance {imbalance:.3e} J against the spin's {spin:.3e} J");
+    let booked = sim.contact_dissipated();
+    assert!((booked / spin - 1.0).abs() < 1e-2, "the contact booked {booked:.4e} J of the spin's {spin:.4e} J");
 }
 
 /// The run's contact counter sums every step's touching entries, not only

@@ -13,7 +13,8 @@ use sedem::simulation::{RunOptions, Simulation};
 /// value: energy the run made or lost without booking it. With every loss
 /// booked, what remains is the step's energy error and the springs parting
 /// between evaluations: measured 1.9e-9 (stiff small spheres), 1.4e-5 (size
-/// ratio 10:1) and 9.0e-5 (the dropped particle) of the dissipated. A loss
+/// ratio 10:1), 9.0e-5 (the dropped particle) and 1.8e-4 (the spinning
+/// impact with every law on) of the dissipated. A loss
 /// left unbooked, or booked twice, shows as its share of the dissipated:
 /// the size-ratio case's contact laws dissipate 1.0 % of it (a 1 % bound
 /// would miss them), the dropped particle's impact 25 %, so 1e-3 fails a
@@ -226,22 +227,14 @@ output_interval = 1.0e-3
 "#;
     let case = Case::parse(text, "hard").expect("valid case");
     let bound = Simulation::new(&case, RunOptions::default()).expect("valid start").figures().stable_step;
-    let at = |fraction: f64| run_measured(&format!("{text}time_step = {:e}\n", fraction * bound));
-    let (max_overlap, sim, imbalance) = at(0.99);
+    let (max_overlap, sim, imbalance) = run_measured(&format!("{text}time_step = {:e}\n", 0.99 * bound));
     assert!(max_overlap < 0.01);
-    // Five steps to a collision: the energy the laws book over a step (the
-    // dashpots and springs at the step's predicted velocities) misses a
-    // part of first order in the step, measured 5.3e-2 of the dissipated
-    // here, 1.5e-2 at 0.3 of the bound and 4.8e-3 at 0.1. A loss booked
-    // wrongly does not fall with the step: it must fall at least twice
-    // over a step three times shorter, and stay under 0.1 at the bound.
-    let (_, _, finer) = at(0.3);
-    assert!(imbalance.abs() < 0.1, "energy imbalance {imbalance:.3e} of the dissipated at the bound");
-    assert!(
-        finer.abs() < 0.5 * imbalance.abs(),
-        "energy imbalance {finer:.3e} of the dissipated at 0.3 of the bound against {imbalance:.3e} at it: \
-         not a step error"
-    );
+    // Five steps to a collision: the step's own energy error, second order
+    // in the step (measured 5.7e-3 of the dissipated at the bound, 4.4e-4
+    // at 0.3 of it), is bounded at 1e-2; at the automatic step (the default)
+    // the balance must close as every other hard case's (measured 1.8e-4).
+    assert!(imbalance.abs() < 1e-2, "energy imbalance {imbalance:.3e} of the dissipated at the bound");
+    run_stably(text);
     let top = sim.particles().position.iter().map(|x| x.z).fold(f64::NEG_INFINITY, f64::max);
     assert!(top < 3.0e-4, "the struck sphere left the bed: z = {top:e} m");
 }

@@ -27,7 +27,7 @@ viscosity = 1.0e-3
 }
 
 /// The paper's column at t = 1 s: all ten equilibrium overlaps within 1e-7
-/// (the bar; sedem reaches ~1e-9, the round-off floor with
+/// (sedem reaches ~1e-9, the round-off floor with
 /// compensated positions), particle 0's landing within 1e-6 of the exact
 /// Stokes fall, later landings within 0.5 % of the inelastic estimate.
 /// `docs/verification.md` shows these numbers.

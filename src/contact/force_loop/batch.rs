@@ -165,6 +165,10 @@ pub struct Batch {
     /// The tangential (m/s) and rolling (rad/s) velocities the dashpots
     /// see, for the dissipation of the slide's and the cap's fix-ups.
     tangential_damped: Lanes3,
+    /// The tangential spring's advance over the step, m (for the slide's loss).
+    advance: Lanes3,
+    /// The rolling angle over the step, rad (for the EPSD cap's loss).
+    roll_angle: Lanes3,
     rolling_damped: Lanes3,
     /// With a one-material table, whether every lane's coefficients are
     /// those of wall contacts (true) or of pairs (false), or neither yet.
@@ -215,6 +219,8 @@ impl Default for Batch {
             tangential: zero3,
             resisting: zero3,
             tangential_damped: zero3,
+            advance: zero3,
+            roll_angle: zero3,
             rolling_damped: zero3,
             uniform_coefficients: None,
         }
@@ -554,6 +560,7 @@ impl Batch {
             // Lost to the stiffness change, and to the dashpot while it sticks.
             self.dissipated[k] += stored + damping * damped.norm_squared() * dt;
             self.tangential_damped.set(k, damped);
+            self.advance.set(k, slip * self.duration[k]);
             slides.flag(k, tangential::slides(&force, &law));
         }
         // The limit's square root and divisions, for the contacts that slide.
@@ -562,14 +569,18 @@ impl Batch {
             let law = SpringSlider { stiffness, damping: 0.0, limit: self.friction[k] * self.load[k] };
             let trial = self.spring.get(k);
             let (spring, force) = tangential::slide(&self.tangential.get(k), &law);
-            // The slider takes the spring energy beyond the limit, and the
-            // dashpot idles: its work, booked above as if the contact stuck,
-            // is taken back. Where the dashpot alone carried the force over
-            // the limit, the cut spring is longer than the trial one, and the
-            // energy it gained is booked as a negative loss.
+            // The slide's loss is the work the bodies did against the spring
+            // over its advance (the force going from the turned spring's to
+            // the cut one's, by the trapezoid rule) less the energy the cut
+            // spring stores: 1/2 k (|trial|^2 - |cut|^2 - (trial - cut).advance),
+            // which is mu |F_n| times the slip in steady sliding and zero
+            // where the cut is nil. The dashpot idles: its work, booked above
+            // as if the contact stuck, is taken back.
             let damping = self.dashpot[k] * self.tangential_damping[k];
-            let slid = 0.5 * stiffness * (trial.norm_squared() - spring.norm_squared())
-                - damping * self.tangential_damped.get(k).norm_squared() * dt;
+            let advance = self.advance.get(k);
+            let slid =
+                0.5 * stiffness * (trial.norm_squared() - spring.norm_squared() - (trial - spring).dot(&advance))
+                    - damping * self.tangential_damped.get(k).norm_squared() * dt;
             self.spring.set(k, if take { spring } else { trial });
             self.tangential.set(k, if take { force } else { self.tangential.get(k) });
             self.dissipated[k] += if take { slid } else { 0.0 };
@@ -603,6 +614,7 @@ impl Batch {
                 let relative = self.spin_predicted[0].get(k) - self.spin_predicted[1].get(k);
                 let damped = rolling::rolling_part(&relative, &n);
                 let law = SpringSlider { stiffness, damping, limit };
+                self.roll_angle.set(k, rolling_velocity * self.duration[k]);
                 let (spring, torque) =
                     rolling::epsd_elastic(&spring, &n, &rolling_velocity, &damped, self.duration[k], &law);
                 self.rolling.set(k, spring);
@@ -624,13 +636,15 @@ impl Batch {
                 let law = SpringSlider { stiffness: 0.0, damping: 0.0, limit: self.rolling_limit(k) };
                 let trial = self.rolling.get(k);
                 let (spring, torque) = rolling::epsd_cap(&trial, &law);
-                // The cap takes the spring energy beyond it; the dashpot idles.
+                // The cap's loss, as the slide's: the work against the spring
+                // over the rolling angle (trapezoid) less what the capped
+                // spring stores; the dashpot idles.
                 let (mu_r, radius) = (self.rolling_friction[k], self.reduced_radius[k]);
                 let stiffness = rolling::epsd_stiffness(self.normal_stiffness[k], mu_r, radius);
                 let inertia = 1.0 / (self.inv_moments[0][k] + self.inv_moments[1][k]);
                 let damping = 2.0 * eta * (inertia * stiffness).sqrt();
-                let capped = rolling::stored(&trial, stiffness)
-                    - rolling::stored(&spring, stiffness)
+                let capped = rolling::stored(&trial, stiffness) - rolling::stored(&spring, stiffness)
+                    + 0.5 * (trial - spring).dot(&self.roll_angle.get(k))
                     - damping * self.rolling_damped.get(k).norm_squared() * dt;
                 self.rolling.set(k, if take { spring } else { trial });
                 self.resisting.set(k, if take { torque } else { self.resisting.get(k) });
