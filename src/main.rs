@@ -78,7 +78,9 @@ enum Verification {
     Hindered,
     /// A fixed bed under imposed flow against Carman-Kozeny.
     Bed,
-    /// Every check of the four above, a table per verification; with
+    /// A liquid-fluidised bed's expansion against Richardson-Zaki.
+    Fluidised,
+    /// Every check of the five above, a table per verification; with
     /// `--markdown`, the page docs/verification.md: one table with a row per
     /// check, its reference's source, and the command and suite test that
     /// reproduce it.
@@ -330,6 +332,16 @@ fn verify_coupled(which: Verification) -> ExitCode {
                 let table =
                     sedem::verify::Table { title: "Fixed bed against Carman-Kozeny".into(), checks: vec![check] };
                 println!("{table}");
+                Ok(table.passes())
+            }
+            Verification::Fluidised => {
+                let (table, run) = coupling::fluidised_table(true)?;
+                println!(
+                    "{table}fluid step {:.3e} s, mean porosity of the middle {:.4}, {:.1} s",
+                    run.fluid_step,
+                    run.porosity,
+                    run.wall.as_secs_f64()
+                );
                 Ok(table.passes())
             }
             Verification::Column { .. } => unreachable!("handled by verify_column"),

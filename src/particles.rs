@@ -59,6 +59,9 @@ pub struct Particles {
     /// contacts rather than its drag setting its motion (updated at each
     /// fluid step, see `Simulation::update_held`).
     pub held: Vec<bool>,
+    /// Coupled runs only: velocity at the last fluid step (the start of the
+    /// current fluid interval), m/s.
+    pub interval_start_velocity: Vec<Vec3>,
     /// Rotating runs only (empty otherwise): angular velocity, rad/s.
     pub angular_velocity: Vec<Vec3>,
     /// Rotating runs only: contact torque about the centre, N m.
@@ -134,6 +137,7 @@ impl Particles {
             self.drag_factor.push(1.0);
             self.drag_impulse.push(Vec3::zeros());
             self.held.push(false);
+            self.interval_start_velocity.push(velocity);
             if rotates {
                 self.fluid_spin.push(Vec3::zeros());
             }
@@ -166,6 +170,7 @@ impl Particles {
             apply(&mut self.drag_factor, order);
             apply(&mut self.drag_impulse, order);
             apply(&mut self.held, order);
+            apply(&mut self.interval_start_velocity, order);
         }
         if self.rotates() {
             apply(&mut self.angular_velocity, order);
@@ -221,6 +226,7 @@ impl Particles {
         self.drag_factor = vec![1.0; n];
         self.drag_impulse = vec![Vec3::zeros(); n];
         self.held = vec![false; n];
+        self.interval_start_velocity = self.velocity.clone();
         if self.rotates() {
             self.fluid_spin = vec![Vec3::zeros(); n];
         }

@@ -365,3 +365,30 @@ fn growing_cake_follows_ruth_with_carman_kozeny_resistance() {
     assert!(worst < 0.05, "the pressure drop is off Ruth's line by {worst:.3e} of its largest");
     assert!((slope / ck_slope - 1.0).abs() < 0.2, "dp/dw {slope:.4e} against Carman-Kozeny's {ck_slope:.4e}");
 }
+
+/// A liquid-fluidised bed at Re_t = 0.1 (50 um glass in water, r = dt_f f /
+/// tau ~ 100: every sphere relaxes to the flow a hundred times per fluid
+/// step) settles from a random fill against an upflow set for eps = 0.55
+/// into a bed whose middle (3-12 d above the floor) has, at every fluid
+/// step from 80 to 110 d / v_t, a porosity whose Richardson–Zaki inflow
+/// v_t eps^4.65 is within 10 % of the imposed one (Di Felice's closure
+/// itself sits 3 % above it at eps = 0.55). Its spheres touch their
+/// neighbours and are slower than a tenth of v_t, but their drag carries
+/// them: held, they were charged the drag of a packed bed and the bed rang
+/// up until a contact ran away.
+#[test]
+fn fluidised_bed_at_low_reynolds_number_expands_as_richardson_zaki() {
+    let (table, run) = coupling::fluidised_table(true).unwrap_or_else(|e| panic!("{e}"));
+    println!(
+        "{table}fluid step {:.3e} s, r {:.0}, mean porosity of the middle {:.4}, {:.1} s",
+        run.fluid_step,
+        run.relaxations,
+        run.porosity,
+        run.wall.as_secs_f64()
+    );
+    for check in &table.checks {
+        assert!(check.passes(), "{}: off by {:.3e}", check.quantity, check.relative_error());
+    }
+    assert!(run.relaxations > 30.0, "the bed should relax many times per fluid step: r = {:.1}", run.relaxations);
+    assert_on_verification_page(Group::FluidisedLowRe, &table.checks);
+}

@@ -4,7 +4,7 @@
 //! `sedem verify bed` (a fixed bed against Carman–Kozeny).
 
 use super::{Check, Table};
-use crate::case::Case;
+use crate::case::{Case, DragLaw};
 use crate::simulation::{Blowup, RunOptions, Simulation};
 use std::f64::consts::PI;
 use std::time::{Duration, Instant};
@@ -323,4 +323,232 @@ pub fn fixed_bed(parallel: bool) -> Result<(Check, f64), Blowup> {
         },
         eps,
     ))
+}
+
+/// Water, the liquid of the fluidised beds: viscosity (Pa s) and density (kg/m^3).
+const WATER_VISCOSITY: f64 = 1.0e-3;
+const WATER_DENSITY: f64 = 1000.0;
+
+/// A liquid-fluidised bed of glass spheres in water: a laterally periodic
+/// column of 6 x 6 d with cells of 3 d, fed through its floor (a particle
+/// wall and a fluid inflow) and open to a fixed pressure at its top (a
+/// particle wall and a fluid outflow). 560 spheres, poured as a random fill
+/// at solid fraction 0.3, settle against the upflow into a bed of ~18 d,
+/// which forms from the floor up at the porosity that the drag law balances
+/// (a kinematic shock); the bed's middle is at rest there from ~80 d / v_t.
+#[derive(Debug, Clone, Copy)]
+pub struct FluidisedBed {
+    /// Sphere diameter, m.
+    pub diameter: f64,
+    /// The drag law.
+    pub drag: DragLaw,
+    /// Effective modulus, Pa: soft, so that a fixed DEM step of a tenth of
+    /// the collision time is long (the bed's contacts carry no weight).
+    pub modulus: f64,
+    /// Fixed DEM step, s (about half the stable bound `sedem check` prints).
+    pub time_step: f64,
+    /// Richardson–Zaki's exponent n for the bed's terminal Reynolds number.
+    pub exponent: fn(f64) -> f64,
+}
+
+/// Richardson & Zaki's n = 4.65 below Re_t = 0.2, which Di Felice's and
+/// Wen & Yu's closures follow as Re -> 0 (Garside & Al-Dibouni's fit would
+/// give 5.1 there: their low-Re data sit lower).
+fn richardson_zaki_creeping(_re_t: f64) -> f64 {
+    RICHARDSON_ZAKI_EXPONENT
+}
+
+/// The bed at Re_t = 0.1 (d = 50 um): each sphere relaxes to the flow ~100
+/// times within a fluid step (r = dt_f f / tau ~ 100), the regime in which
+/// the held rule and the free particles' pressure share decide stability.
+pub const CREEPING_BED: FluidisedBed = FluidisedBed {
+    diameter: 5.0e-5,
+    drag: DragLaw::DiFelice,
+    modulus: 1.0e3,
+    time_step: 6.5e-5,
+    exponent: richardson_zaki_creeping,
+};
+
+/// Sampling window of the beds, in d / v_t: from when the bed's middle has
+/// come to rest.
+pub const FLUIDISED_WINDOW: (f64, f64) = (80.0, 110.0);
+/// Porosity the inflow is set for (Richardson–Zaki: U = v_t eps^n).
+pub const FLUIDISED_POROSITY: f64 = 0.55;
+/// Tolerance of the bed's Richardson–Zaki inflow against the imposed one.
+pub const FLUIDISED_TOLERANCE: f64 = 0.1;
+
+/// Terminal speed (m/s) of one sphere of `bed` in still water with the
+/// closure's own single-particle drag f(1, Re) (`DragLaw::factor` at eps =
+/// 1): v_t = v_Stokes / f(1, Re_t), a fixed point.
+pub fn terminal_speed(bed: &FluidisedBed) -> f64 {
+    let d = bed.diameter;
+    let stokes = (SOLID_DENSITY - WATER_DENSITY) * GRAVITY * d * d / (18.0 * WATER_VISCOSITY);
+    let mut v = stokes;
+    for _ in 0..200 {
+        v = stokes / bed.drag.factor(1.0, WATER_DENSITY * d * v / WATER_VISCOSITY);
+    }
+    v
+}
+
+/// The case of `bed` with superficial inflow `inflow` (m/s), run to the end
+/// of the window; `fluid_step` (s) fixes the fluid step (None: automatic).
+pub fn fluidised_bed_case(bed: &FluidisedBed, inflow: f64, fluid_step: Option<f64>) -> String {
+    let d = bed.diameter;
+    let (side, cell, count) = (6.0 * d, 3.0 * d, 560);
+    let fill = count as f64 * PI / 6.0 * d.powi(3) / (0.3 * side * side);
+    let scale = d / terminal_speed(bed);
+    let fluid_step = fluid_step.map_or(String::new(), |dt| format!("time_step = {dt:e}"));
+    format!(
+        r#"
+[domain]
+min = [0.0, 0.0, 0.0]
+max = [{side:e}, {side:e}, {height:e}]
+[domain.boundaries]
+x_min = "periodic"
+x_max = "periodic"
+y_min = "periodic"
+y_max = "periodic"
+[fluid]
+viscosity = {WATER_VISCOSITY:e}
+density = {WATER_DENSITY:e}
+coupling = true
+cell_size = {cell:e}
+drag = "{drag}"
+inflow_velocity = {inflow:e}
+{fluid_step}
+[fluid.boundaries]
+z_min = "inflow"
+z_max = "outflow"
+[[material]]
+name = "glass"
+density = {SOLID_DENSITY:e}
+modulus = {modulus:e}
+restitution = 0.5
+[[particles]]
+layout = "random_fill"
+material = "glass"
+size = {{ distribution = "monodisperse", diameter = {d:e} }}
+region_min = [0.0, 0.0, 0.0]
+region_max = [{side:e}, {side:e}, {fill:e}]
+count = {count}
+seed = 3
+[run]
+end_time = {end:e}
+output_interval = {scale:e}
+time_step = {step:e}
+"#,
+        height = 11.0 * cell,
+        drag = bed.drag.name(),
+        modulus = bed.modulus,
+        end = FLUIDISED_WINDOW.1 * scale,
+        step = bed.time_step,
+    )
+}
+
+/// What a fluidised bed measured over the window.
+#[derive(Debug, Clone, Copy)]
+pub struct FluidisedRun {
+    /// Terminal speed of one sphere, m/s, and its Reynolds number.
+    pub terminal_speed: f64,
+    /// Terminal Reynolds number rho d v_t / mu.
+    pub reynolds: f64,
+    /// Richardson–Zaki's exponent at that Reynolds number.
+    pub exponent: f64,
+    /// Imposed superficial inflow, m/s.
+    pub inflow: f64,
+    /// Mean porosity of the bed's middle (cell layers 1-3, 3-12 d above the
+    /// floor) over the window.
+    pub porosity: f64,
+    /// The sample of the middle's porosity whose v_t eps^n is farthest from
+    /// the inflow.
+    pub worst_porosity: f64,
+    /// The fluid step, s.
+    pub fluid_step: f64,
+    /// Mean r = dt_f f / tau over the particles at the window's end.
+    pub relaxations: f64,
+    /// Wall time of the run.
+    pub wall: Duration,
+}
+
+impl FluidisedRun {
+    /// Richardson–Zaki's inflow v_t eps^n at porosity `eps`, m/s.
+    pub fn richardson_zaki(&self, eps: f64) -> f64 {
+        self.terminal_speed * eps.powf(self.exponent)
+    }
+}
+
+/// Runs `bed` at its automatic fluid step times `step_factor` and samples
+/// the middle's porosity after every fluid step of the window.
+pub fn fluidised_bed(bed: &FluidisedBed, step_factor: f64, parallel: bool) -> Result<FluidisedRun, Blowup> {
+    let start = Instant::now();
+    let v_t = terminal_speed(bed);
+    let reynolds = WATER_DENSITY * bed.diameter * v_t / WATER_VISCOSITY;
+    let exponent = (bed.exponent)(reynolds);
+    let inflow = v_t * FLUIDISED_POROSITY.powf(exponent);
+    let automatic = simulation(&fluidised_bed_case(bed, inflow, None), parallel);
+    let step = automatic.fluid().expect("the scene is coupled").settings.time_step;
+    let mut sim = if step_factor == 1.0 {
+        automatic
+    } else {
+        simulation(&fluidised_bed_case(bed, inflow, Some(step * step_factor)), parallel)
+    };
+    let dt = sim.fluid().expect("the scene is coupled").settings.time_step;
+    let scale = bed.diameter / v_t;
+    let (from, to) = (FLUIDISED_WINDOW.0 * scale, FLUIDISED_WINDOW.1 * scale);
+    let (mut sum, mut samples, mut worst) = (0.0, 0, FLUIDISED_POROSITY);
+    let off = |eps: f64| (v_t * eps.powf(exponent) / inflow - 1.0).abs();
+    while sim.time() < to * (1.0 - 1e-12) {
+        sim.advance_to((sim.time() + dt).min(to))?;
+        if sim.time() >= from {
+            let fluid = sim.fluid().expect("the scene is coupled");
+            let [nx, ny, _] = fluid.grid.cells;
+            let middle = &fluid.porosity[nx * ny..4 * nx * ny];
+            let eps = middle.iter().sum::<f64>() / middle.len() as f64;
+            sum += eps;
+            samples += 1;
+            if off(eps) > off(worst) {
+                worst = eps;
+            }
+        }
+    }
+    let p = sim.particles();
+    let relaxations = (0..p.len()).map(|k| dt * p.drag_factor[k] / p.relaxation_time[k]).sum::<f64>() / p.len() as f64;
+    Ok(FluidisedRun {
+        terminal_speed: v_t,
+        reynolds,
+        exponent,
+        inflow,
+        porosity: sum / samples as f64,
+        worst_porosity: worst,
+        fluid_step: dt,
+        relaxations,
+        wall: start.elapsed(),
+    })
+}
+
+/// The check of a bed: Richardson–Zaki's inflow at the worst sample of the
+/// middle's porosity against the imposed inflow.
+pub fn fluidised_check(run: &FluidisedRun) -> Check {
+    Check {
+        quantity: format!(
+            "bed at Re_t = {:.2}: v_t eps^{:.2}, worst eps = {:.4} of the window (mean {:.4}), m/s",
+            run.reynolds, run.exponent, run.worst_porosity, run.porosity
+        ),
+        analytic: run.inflow,
+        simulated: run.richardson_zaki(run.worst_porosity),
+        tolerance: Some(FLUIDISED_TOLERANCE),
+    }
+}
+
+/// `sedem verify fluidised`: the creeping bed against Richardson–Zaki.
+pub fn fluidised_table(parallel: bool) -> Result<(Table, FluidisedRun), Blowup> {
+    let run = fluidised_bed(&CREEPING_BED, 1.0, parallel)?;
+    let table = Table {
+        title: format!(
+            "Liquid-fluidised bed (glass in water, Re_t = {:.2}, r = dt_f f / tau = {:.0}) against Richardson-Zaki",
+            run.reynolds, run.relaxations
+        ),
+        checks: vec![fluidised_check(&run)],
+    };
+    Ok((table, run))
 }

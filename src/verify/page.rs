@@ -1,5 +1,5 @@
 //! The verification page, `docs/verification.md`: every check of `sedem
-//! verify column|stokes|hindered|bed` in one markdown table, with the
+//! verify column|stokes|hindered|bed|fluidised` in one markdown table, with the
 //! source of its reference and the command and suite test that reproduce
 //! it. `sedem verify all --markdown` prints it.
 //!
@@ -12,7 +12,9 @@
 use super::column::{
     self, BOUNCE_STEPS_PER_COLLISION, BOUNCE_TOLERANCE, BOUNCES, DEFAULT_STEPS_PER_COLLISION, VerifyError,
 };
-use super::coupling::{self, BED_TOLERANCE, HINDERED_TOLERANCE, RICHARDSON_ZAKI_EXPONENT, STOKES_TOLERANCE};
+use super::coupling::{
+    self, BED_TOLERANCE, FLUIDISED_TOLERANCE, HINDERED_TOLERANCE, RICHARDSON_ZAKI_EXPONENT, STOKES_TOLERANCE,
+};
 use super::{Check, Table};
 
 /// The page's path in the repository.
@@ -24,7 +26,8 @@ pub const INTRO: &str = "# Verification\n\
 Every check of sedem against an exact or published answer, one row each, as `sedem verify all --markdown` \
 prints it (this page is that output; regenerate it with `cargo run --release -- verify all --markdown > \
 docs/verification.md`, under a minute on 2 cores). The column is `cases/column.toml` to t = 1 s at the \
-automatic step; the coupled checks are 0.1 mm glass spheres in a viscous liquid (μ = 0.05 Pa s, Re ~ 1e-3).\n";
+automatic step; the coupled checks are glass spheres, of 0.1 mm in a viscous liquid (μ = 0.05 Pa s, Re ~ 1e-3) \
+and in water for the fluidised bed.\n";
 
 /// The table's header and separator lines.
 pub const HEADER: &str = "| check | reference (source) | reference value | sedem | rel. error | tolerance | result | \
@@ -49,6 +52,8 @@ pub enum Group {
     Hindered,
     /// A fixed bed against Carman–Kozeny.
     Bed,
+    /// A liquid-fluidised bed at Re_t = 0.1 against Richardson–Zaki.
+    FluidisedLowRe,
 }
 
 /// The static part of one row.
@@ -68,7 +73,8 @@ pub struct Entry {
 
 impl Group {
     /// Every group, in the page's order.
-    pub const ALL: [Group; 5] = [Group::Column, Group::Bounce, Group::Stokes, Group::Hindered, Group::Bed];
+    pub const ALL: [Group; 6] =
+        [Group::Column, Group::Bounce, Group::Stokes, Group::Hindered, Group::Bed, Group::FluidisedLowRe];
 
     /// The title of the group's text table.
     pub fn title(self) -> &'static str {
@@ -78,6 +84,7 @@ impl Group {
             Group::Stokes => "one sphere settling in a periodic box against Stokes-Hasimoto",
             Group::Hindered => "hindered settling, Di Felice drag, against Richardson-Zaki",
             Group::Bed => "fixed bed against Carman-Kozeny",
+            Group::FluidisedLowRe => "liquid-fluidised bed at Re_t = 0.1 against Richardson-Zaki",
         }
     }
 
@@ -91,6 +98,9 @@ impl Group {
                 ("sedem verify hindered", "coupling::hindered_settling_follows_richardson_zaki_with_di_felice_drag")
             }
             Group::Bed => ("sedem verify bed", "coupling::fixed_bed_pressure_drop_matches_carman_kozeny"),
+            Group::FluidisedLowRe => {
+                ("sedem verify fluidised", "coupling::fluidised_bed_at_low_reynolds_number_expands_as_richardson_zaki")
+            }
         }
     }
 
@@ -199,6 +209,16 @@ impl Group {
                 "Carman–Kozeny 180 μ U (1 − ε)² / (ε³ d²) at the measured ε (Kozeny 1927; Carman 1937)".into(),
                 Some(BED_TOLERANCE),
             )],
+            Group::FluidisedLowRe => vec![entry(
+                "fluidised bed at Re_t = 0.1 (r = Δt_f f / τ ≈ 100): v_t ε^n at the worst sample of the middle's \
+                 porosity ε over 80–110 d / v_t, m/s"
+                    .into(),
+                format!(
+                    "the imposed inflow U, set for ε = 0.55 by Richardson–Zaki (1954) U = v_t ε^n, \
+                     n = {RICHARDSON_ZAKI_EXPONENT} for Re_t < 0.2"
+                ),
+                Some(FLUIDISED_TOLERANCE),
+            )],
         }
     }
 
@@ -214,6 +234,7 @@ impl Group {
                 hindered_checks(&table, exponent)
             }
             Group::Bed => vec![coupling::fixed_bed(true)?.0],
+            Group::FluidisedLowRe => coupling::fluidised_table(true)?.0.checks,
         })
     }
 }
