@@ -78,7 +78,8 @@ enum Verification {
     Hindered,
     /// A fixed bed under imposed flow against Carman-Kozeny.
     Bed,
-    /// A liquid-fluidised bed's expansion against Richardson-Zaki.
+    /// Liquid-fluidised beds' expansion against Richardson-Zaki (Re_t = 0.1)
+    /// and Garside-Al-Dibouni (Re_t = 12, at two fluid steps).
     Fluidised,
     /// Every check of the five above, a table per verification; with
     /// `--markdown`, the page docs/verification.md: one table with a row per
@@ -252,7 +253,10 @@ fn check_command(path: PathBuf) -> ExitCode {
         steps * f.particles as f64
     );
     match sim.fluid() {
-        None => println!("  fluid                  at rest (decoupled: the paper's pure-Stokes model)"),
+        None => {
+            println!("  fluid                  at rest (decoupled: the paper's pure-Stokes model)");
+            print_reynolds(f, None);
+        }
         Some(fluid) => {
             let g = &fluid.grid;
             let d_max = 2.0 * sim.particles().radius.iter().fold(0.0f64, |m, &r| m.max(r));
@@ -272,9 +276,10 @@ fn check_command(path: PathBuf) -> ExitCode {
                 fluid.settings.time_step / f.step
             );
             println!(
-                "  drag                   Stokes x {} voidage correction{}; viscous term implicit, no CFL limit \
+                "  drag                   Stokes x {} correction ({}){}; viscous term implicit, no CFL limit \
                  without inertia",
                 fluid.settings.drag.name(),
+                if fluid.settings.drag.is_stokes_limit() { "creeping-flow form" } else { "with finite-Re terms" },
                 if fluid.self_mobility.is_some() { ", self-induced velocity removed" } else { "" }
             );
             match fluid.settings.inflow_pressure {
@@ -288,6 +293,7 @@ fn check_command(path: PathBuf) -> ExitCode {
                 }
                 None => {}
             }
+            print_reynolds(f, Some((fluid.settings.drag, fluid.settings.inertia)));
             for w in &fluid.warnings {
                 println!("  warning: {w}");
             }
@@ -304,6 +310,27 @@ fn check_command(path: PathBuf) -> ExitCode {
         );
     }
     ExitCode::SUCCESS
+}
+
+/// The particle Reynolds numbers of `sedem check`, per material, and the
+/// warnings about the drag law and fluid model they call for (`coupled`:
+/// the coupled fluid's law and inertia).
+fn print_reynolds(f: &sedem::simulation::CaseFigures, coupled: Option<(sedem::case::DragLaw, bool)>) {
+    for r in &f.reynolds {
+        let bed = if r.bed.1 > 0.0 {
+            format!(", {:.3e} .. {:.3e} held in a bed crossed by the inflow", r.bed.0, r.bed.1)
+        } else {
+            String::new()
+        };
+        println!(
+            "  Reynolds number        {} (d {:.3e} .. {:.3e} m): rho d eps |u - v| / mu {:.3e} .. {:.3e} settling \
+             alone{bed}",
+            r.material, r.diameters.0, r.diameters.1, r.settling.0, r.settling.1
+        );
+    }
+    for w in f.reynolds_warnings(coupled) {
+        println!("  warning: {w}");
+    }
 }
 
 fn verify_coupled(which: Verification) -> ExitCode {
@@ -337,12 +364,23 @@ fn verify_coupled(which: Verification) -> ExitCode {
             Verification::Fluidised => {
                 let (table, run) = coupling::fluidised_table(true)?;
                 println!(
-                    "{table}fluid step {:.3e} s, mean porosity of the middle {:.4}, {:.1} s",
+                    "{table}fluid step {:.3e} s, mean porosity of the middle {:.4}, {:.1} s\n",
                     run.fluid_step,
                     run.porosity,
                     run.wall.as_secs_f64()
                 );
-                Ok(table.passes())
+                let (finite, runs) = coupling::finite_reynolds_fluidised_table(true)?;
+                println!("{finite}");
+                for run in &runs {
+                    println!(
+                        "fluid step {:.3e} s (r = {:.2}): mean porosity of the middle {:.4}, {:.1} s",
+                        run.fluid_step,
+                        run.relaxations,
+                        run.porosity,
+                        run.wall.as_secs_f64()
+                    );
+                }
+                Ok(table.passes() && finite.passes())
             }
             Verification::Column { .. } => unreachable!("handled by verify_column"),
             Verification::All { .. } => unreachable!("handled by verify_all"),

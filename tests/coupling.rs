@@ -26,6 +26,32 @@ fn single_particle_settles_at_the_stokes_velocity() {
     assert!(uncorrected > 0.1, "the self-induced velocity should show without the correction: {uncorrected:.3e}");
 }
 
+/// At cells of 2 d a sphere on a z-face node (the worst place: its own
+/// disturbance there is alpha = 0.79 of its Stokes speed, and its drag
+/// factor 4.9 f) settles within 5 % of Stokes–Hasimoto, the tolerance at
+/// 3-6 d cells (measured +2.2 %; a factor held to 2 f would leave +28 %).
+#[test]
+fn a_sphere_where_its_disturbance_is_largest_settles_at_the_stokes_velocity_at_cells_of_2_d() {
+    let d = 1.0e-4;
+    let (x, z) = (19.0 * d, 18.0 * d);
+    let text = edit(
+        &edit(&coupling::single_particle_case(2.0, true), "end_time = 1.0", "end_time = 0.1"),
+        "positions = [[",
+        &format!("positions = [[{x:e}, {x:e}, {z:e}]] # [["),
+    );
+    let mut sim = simulation(&text);
+    let height = |sim: &Simulation| sim.particles().position[0].z + sim.particles().position_low[0].z;
+    sim.advance_to(0.04).expect("stable");
+    let z0 = height(&sim);
+    sim.advance_to(0.1).expect("stable");
+    let speed = (z0 - height(&sim)) / 0.06;
+    let a_over_l: f64 = 0.5 / 36.0;
+    let expected = coupling::stokes_speed() * (1.0 - 2.8373 * a_over_l + 4.19 * a_over_l.powi(3));
+    let error = speed / expected - 1.0;
+    println!("cells of 2 d, on a z-face node: error {error:+.3e}");
+    assert!(error.abs() < 0.05, "error {error:.3e}");
+}
+
 /// A grid periodic in x, walled in y, with a floor and an outflow top.
 fn mixed_grid(cells: [usize; 3], spacing: sedem::geometry::Vec3) -> sedem::fluid::grid::Grid {
     use sedem::fluid::grid::{FluidFace, Grid};
@@ -204,8 +230,10 @@ fn no_coupling_recovers_the_decoupled_model_exactly() {
 }
 
 /// Homogeneous random suspensions at solid fractions 0.05, 0.1, 0.2, 0.3
-/// in a periodic box settle, relative to zero volume flux, within 10 % of
-/// Richardson–Zaki v_t eps^4.65 with Di Felice's voidage correction.
+/// in a periodic box of 24 d settle, relative to zero volume flux, within
+/// 10 % of Richardson–Zaki v_t eps^4.65 in that box (times
+/// `coupling::periodic_box_factor`, 0.954 to 0.986: the spheres' periodic
+/// images) with Di Felice's voidage correction.
 /// `docs/verification.md` shows these numbers and the fitted exponent.
 #[test]
 fn hindered_settling_follows_richardson_zaki_with_di_felice_drag() {
@@ -215,6 +243,42 @@ fn hindered_settling_follows_richardson_zaki_with_di_felice_drag() {
         assert!(check.passes(), "{}: off by {:.3e}", check.quantity, check.relative_error());
     }
     assert_on_verification_page(Group::Hindered, &page::hindered_checks(&table, exponent));
+}
+
+/// Random suspensions of free spheres with plain Stokes drag at cells of
+/// 3 d settle at model A's own speed v_t eps^2 (relative to zero volume
+/// flux), times the periodic box's Hasimoto retardation
+/// 1 - 2.8373 (a/L) S(0) (`coupling::periodic_box_factor`): within 3 % at
+/// solid fractions 0.01, 0.02 and 0.05. The self-induced velocity
+/// correction is then whole for a sphere among free neighbours, which do
+/// not screen it by their drag (theirs is their weight), only by the hole
+/// they leave around it; screened as in a fixed bed (Brinkman) it would
+/// leave the spheres 15-16 % too fast.
+///
+/// Each sample is one random configuration in a box of 15 d; their means
+/// scatter by 3-5 % from configuration to configuration (the grid-resolved
+/// interactions of a finite random set), so each fraction averages 60 or 80
+/// of them: standard errors of 0.6 % (0.01, 0.02) and 0.35 % (0.05).
+/// Measured +0.7 %, +0.5 % and +1.0 %: the worst mean plus three standard
+/// errors is 2.6 %.
+#[test]
+fn suspensions_settle_at_model_a_speed_with_the_self_correction_at_cells_of_3_d() {
+    for (phi, samples) in [(0.01, 60), (0.02, 60), (0.05, 80)] {
+        let ratios: Vec<f64> = (1..=samples)
+            .map(|seed| {
+                let run = coupling::model_settling(phi, coupling::SMALL_BOX, seed).expect("stable");
+                run.speed / run.expected
+            })
+            .collect();
+        let n = samples as f64;
+        let mean = ratios.iter().sum::<f64>() / n;
+        let spread = (ratios.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+        let error = spread / n.sqrt();
+        println!(
+            "solid fraction {phi}: v / expected {mean:.4} +- {error:.4} ({samples} configurations, sd {spread:.4})"
+        );
+        assert!((mean - 1.0).abs() < 0.03, "solid fraction {phi}: v / expected {mean:.4} +- {error:.4}");
+    }
 }
 
 /// A fixed bed under imposed downward flow: the pressure gradient inside it
@@ -366,6 +430,287 @@ fn growing_cake_follows_ruth_with_carman_kozeny_resistance() {
     assert!((slope / ck_slope - 1.0).abs() < 0.2, "dp/dw {slope:.4e} against Carman-Kozeny's {ck_slope:.4e}");
 }
 
+/// The fixed bed of [`fixed_bed_pressure_drop_matches_carman_kozeny`]
+/// lifted one diameter off the z_min outflow, so that the porosity falls
+/// from the bed's 0.48 toward 1 across the first cell, with the fluid step
+/// `dt` (s) and the medium resistance `resistance` (1/m).
+fn lifted_bed(dt: f64, resistance: f64) -> String {
+    let half = 0.5e-4 * (1.0 + 1e-9);
+    let lifted = 1.5e-4 * (1.0 + 1e-9);
+    let text = edit(
+        &coupling::bed_case(2.0e-4),
+        &format!("origin = [{half:e}, {half:e}, {half:e}]"),
+        &format!("origin = [{half:e}, {half:e}, {lifted:e}]"),
+    );
+    let text = edit(&text, "inflow_velocity", &format!("time_step = {dt:e}\ninflow_velocity"));
+    format!("{text}[filter]\nresistance = {resistance:e}\n")
+}
+
+/// Mean pressure of the bed's cell layer 3 and the bed's drop (the
+/// pressure one cell above its top, z = 25 d + h, less the medium's, as
+/// `layer.csv` reports a cake's), Pa, after each fluid step from `from` to
+/// `to` (s).
+fn bed_pressures(sim: &mut Simulation, from: f64, to: f64) -> Vec<(f64, f64)> {
+    let dt = sim.fluid().expect("coupled").settings.time_step;
+    sim.advance_to(from).expect("stable");
+    let mut out = Vec::new();
+    let mut t = from;
+    while t < to - 0.5 * dt {
+        t += dt;
+        sim.advance_to(t).expect("stable");
+        let f = sim.fluid().expect("coupled");
+        let [nx, ny, _] = f.grid.cells;
+        let layer = f.pressure[3 * nx * ny..4 * nx * ny].iter().sum::<f64>() / (nx * ny) as f64;
+        let top = 25.0e-4 + f.grid.spacing.z;
+        out.push((layer, f.mean_pressure_at(top) - f.medium_pressure_drop(2, 0)));
+    }
+    out
+}
+
+/// Through the lifted bed of [`lifted_bed`], without and with a filter
+/// medium (R_m = 1e8 /m, 1000 Pa at 2e-4 m/s), at fluid steps of 1e-3 s
+/// (sampled every step over 10..20 ms) and 1e-4 s (over 1..3 ms): the
+/// mean pressure of a bed layer and the bed's drop change over the samples
+/// by less than 1e-7 of their value, and the two steps agree to 1e-7. The
+/// exact discrete steady flow does not depend on time or step; the
+/// tolerance is 1000 times the CG tolerance (1e-10): each step solves its
+/// systems to that residual, and the momentum systems' condition number is
+/// at most 1 + 12 dt mu / (rho h^2) = 4.8, so a steady state carries ~10
+/// tol; the rest is margin for the clear fluid's viscous start-up above the
+/// bed, which decays by 0.4 per step at 1e-3 s and is ~3e-9 at 10 ms.
+#[test]
+fn lifted_bed_pressure_is_steady_and_independent_of_the_fluid_step() {
+    const TOLERANCE: f64 = 1e-7;
+    for resistance in [0.0, 1.0e8] {
+        let mut last = Vec::new();
+        for (dt, from, to) in [(1.0e-3, 1.0e-2, 2.0e-2), (1.0e-4, 1.0e-3, 3.0e-3)] {
+            let mut sim = simulation(&lifted_bed(dt, resistance));
+            let series = bed_pressures(&mut sim, from, to);
+            let first = series[0];
+            let drift = |pick: fn(&(f64, f64)) -> f64| {
+                series.iter().fold(0.0f64, |m, s| m.max((pick(s) / pick(&first) - 1.0).abs()))
+            };
+            let (layer, drop) = (drift(|s| s.0), drift(|s| s.1));
+            println!(
+                "R_m {resistance:e} /m, dt {dt:e} s: layer 3 {:.10e} Pa, drop {:.10e} Pa; worst drift over \
+                 {} steps {layer:.3e}, {drop:.3e}",
+                first.0,
+                first.1,
+                series.len()
+            );
+            assert!(layer < TOLERANCE && drop < TOLERANCE, "R_m {resistance:e}, dt {dt:e}: drifts {layer:e}, {drop:e}");
+            last.push(*series.last().expect("sampled"));
+        }
+        let (layer, drop) = (last[1].0 / last[0].0 - 1.0, last[1].1 / last[0].1 - 1.0);
+        println!("R_m {resistance:e} /m: 1e-4 s against 1e-3 s: layer 3 {layer:+.3e}, drop {drop:+.3e}");
+        assert!(
+            layer.abs() < TOLERANCE && drop.abs() < TOLERANCE,
+            "R_m {resistance:e}: steps differ by {layer:e}, {drop:e}"
+        );
+    }
+}
+
+/// 250 glass spheres (d = 50 um, 8 % by volume) settling at ~7 mm/s with
+/// a 5 mm/s downflow onto the z_min outflow of a 2 x 2 x 6 cell column
+/// (h = 0.2 mm), fluid step `dt` (s): by 40 ms a cake of less than a cell
+/// is forming on the outlet, so the first cell's porosity keeps changing.
+fn settling_cake(dt: f64) -> String {
+    format!(
+        r#"gravity = [0.0, 0.0, -9.81]
+[domain]
+min = [0.0, 0.0, 0.0]
+max = [4.0e-4, 4.0e-4, 1.2e-3]
+[domain.boundaries]
+x_min = "periodic"
+x_max = "periodic"
+y_min = "periodic"
+y_max = "periodic"
+z_min = "wall"
+z_max = "wall"
+[fluid]
+viscosity = 1.0e-3
+density = 1000.0
+coupling = true
+cell_size = 2.0e-4
+drag = "carman_kozeny"
+inflow_velocity = 0.005
+time_step = {dt:e}
+[fluid.boundaries]
+z_max = "inflow"
+z_min = "outflow"
+[[material]]
+name = "glass"
+density = 2500.0
+modulus = 1.0e5
+restitution = 0.3
+[[particles]]
+layout = "random_fill"
+material = "glass"
+size = {{ distribution = "monodisperse", diameter = 5.0e-5 }}
+region_min = [0.0, 0.0, 5.0e-5]
+region_max = [4.0e-4, 4.0e-4, 1.15e-3]
+count = 250
+seed = 7
+[run]
+end_time = 0.05
+output_interval = 0.05
+"#
+    )
+}
+
+/// [`settling_cake`] with fluid step `dt` (s): the first cell layer's mean
+/// pressure above the outflow face's at 40 ms, and the column's pressure
+/// drop (the top layer's above the face's) at 50 ms, Pa.
+fn settling_cake_pressures(dt: f64) -> (f64, f64) {
+    let mut sim = simulation(&settling_cake(dt));
+    let at = |t: f64, sim: &mut Simulation| {
+        sim.advance_to(t).unwrap_or_else(|e| panic!("{e}"));
+        let f = sim.fluid().expect("coupled");
+        let [nx, ny, _] = f.grid.cells;
+        let face = f.medium_pressure_drop(2, 0);
+        (f.pressure[..nx * ny].iter().sum::<f64>() / (nx * ny) as f64 - face, f.inflow_pressure() - face)
+    };
+    (at(0.04, &mut sim).0, at(0.05, &mut sim).1)
+}
+
+/// While spheres settle onto the outflow of [`settling_cake`], its first
+/// cell's porosity falls at ~5 /s; continuity asks the outflow face to let
+/// out eps u of the cell above plus h |d eps/dt|. With fluid steps of 1e-3
+/// and 1e-4 s:
+/// - the first layer's pressure above the face's stays below 0.02 Pa at
+///   both steps, and not larger at the smaller one beyond that noise (a
+///   splitting error rho h^2 |d eps/dt| / (2 eps dt) that grows as 1/dt
+///   would be ~0.1 Pa at 1e-3 s and ~1 Pa at 1e-4 s);
+/// - the column's pressure drop (1.7 Pa, the cake's resistance less the
+///   suspension's weight carried by drag) agrees within 25 %. What
+///   remains is the O(dt) lag of the explicit coupling on a chaotic
+///   settling: the particles see the fluid of the last step, up to 1e-3 s
+///   of their ~0.03 s travel through a cell, and the thin cake's drop
+///   follows its porosity as (1 - eps) / eps^3, so it moves by per cents
+///   per per cent of porosity (measured at 50 ms from dt 1e-3 to 1e-5 s:
+///   1.67, 1.61, 1.77, 1.96, 1.90 Pa at 1e-3, 5e-4, 2.5e-4, 1e-4, 1e-5 s).
+#[test]
+fn settling_cake_pressure_is_independent_of_the_fluid_step() {
+    const NOISE: f64 = 0.02;
+    let (coarse, fine) = (settling_cake_pressures(1.0e-3), settling_cake_pressures(1.0e-4));
+    println!(
+        "first layer above the face at 0.04 s: {:.4} Pa (dt 1e-3 s), {:.4} Pa (1e-4 s); drop at 0.05 s: {:.4} Pa, \
+         {:.4} Pa ({:+.3})",
+        coarse.0,
+        fine.0,
+        coarse.1,
+        fine.1,
+        fine.1 / coarse.1 - 1.0
+    );
+    assert!(coarse.0.abs() < NOISE && fine.0.abs() < NOISE, "first layer {:e} Pa, {:e} Pa", coarse.0, fine.0);
+    assert!(fine.0.abs() <= coarse.0.abs() + NOISE, "first layer {:e} Pa at dt/10 against {:e} Pa", fine.0, coarse.0);
+    assert!((fine.1 / coarse.1 - 1.0).abs() < 0.25, "drop {:e} Pa at dt/10 against {:e} Pa", fine.1, coarse.1);
+}
+
+/// `sedem run` on `text` in a scratch folder: its `summary.json`
+/// `fluid.clamps` and its stderr.
+fn run_for_clamps(name: &str, text: &str) -> (serde_json::Value, String) {
+    let dir = std::env::temp_dir().join(format!("sedem-clamps-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("scratch folder");
+    let case = dir.join("case.toml");
+    std::fs::write(&case, text).expect("write the case");
+    let out = dir.join("out");
+    let output = std::process::Command::new(env!("CARGO_BIN_EXE_sedem"))
+        .args(["run", &case.display().to_string(), "--out", &out.display().to_string(), "--quiet"])
+        .output()
+        .expect("the sedem binary runs");
+    let stderr = String::from_utf8_lossy(&output.stderr).into_owned();
+    assert!(output.status.success(), "the run failed: {stderr}");
+    let summary = std::fs::read_to_string(out.join("summary.json")).expect("summary.json");
+    let summary: serde_json::Value = serde_json::from_str(&summary).expect("summary.json is JSON");
+    let _ = std::fs::remove_dir_all(&dir);
+    (summary["fluid"]["clamps"].clone(), stderr)
+}
+
+/// The fixed bed of [`fixed_bed_pressure_drop_matches_carman_kozeny`] on a
+/// medium of 1e7 /m, ten fluid steps of 1e-4 s, at the inflow rate or
+/// pressure `inflow` (its `[fluid]` line).
+fn clamp_bed(inflow: &str) -> String {
+    let text = edit(&coupling::bed_case(2.0e-4), "inflow_velocity = 2e-4", &format!("time_step = 1.0e-4\n{inflow}"));
+    format!("{}[filter]\nresistance = 1.0e7\n", edit(&text, "end_time = 0.02", "end_time = 1.0e-3"))
+}
+
+/// Constant-pressure start-up: the run starts at the clean medium's rate
+/// p / (mu R_m), at which the bed adds its Carman–Kozeny drop, so the held
+/// pressure is first overshot by r0 = 1 + dp_CK / (mu R_m q) (~12 here), and
+/// each step halves the rate (the controller's bound) while the ratio is
+/// above 2: the controller clamps in exactly as many steps as halvings that
+/// leave it above 2 (3; the same for any r0 within Carman–Kozeny's 15 %), and
+/// nothing else clamps. At constant rate no clamp acts, every count is zero,
+/// and the run prints no warning.
+#[test]
+fn clamps_are_counted_in_the_summary_and_warned_of() {
+    let (mu, d, r_m, eps) = (0.05, 1.0e-4, 1.0e7, 1.0 - std::f64::consts::PI / 6.0);
+    // The bed's drop per superficial speed over its 24 layers, Pa s/m.
+    let bed = 180.0 * mu * (1.0 - eps).powi(2) / (eps.powi(3) * d * d) * 24.0 * d;
+    let clamped = |r0: f64| {
+        let (mut r, mut n) = (r0, 0u64);
+        while r > 2.0 {
+            r /= 2.0;
+            n += 1;
+        }
+        n
+    };
+    let expected = clamped(1.0 + bed / (mu * r_m));
+    assert_eq!(expected, clamped(1.0 + 0.85 * bed / (mu * r_m)));
+    assert_eq!(expected, clamped(1.0 + 1.15 * bed / (mu * r_m)));
+
+    let (clamps, stderr) = run_for_clamps("pressure", &clamp_bed("inflow_pressure = 1000.0"));
+    println!("constant pressure: {clamps}\n{stderr}");
+    let controller = &clamps["pressure_controller"];
+    assert_eq!(controller["times"], expected, "{clamps}");
+    assert_eq!(controller["fluid_steps"], expected, "{clamps}");
+    for other in ["drag_porosity", "face_porosity", "inflow_porosity"] {
+        assert_eq!(clamps[other]["times"], 0, "{clamps}");
+    }
+    assert!(
+        stderr.lines().any(|l| l.starts_with("warning: the coupled model clamped:") && l.contains("[1/2, 2]")),
+        "no warning line: {stderr}"
+    );
+
+    let (clamps, stderr) = run_for_clamps("rate", &clamp_bed("inflow_velocity = 2.0e-4"));
+    println!("constant rate: {clamps}");
+    let names = ["drag_porosity", "face_porosity", "inflow_porosity", "pressure_controller"];
+    assert_eq!(clamps.as_object().map(|o| o.len()), Some(names.len()), "{clamps}");
+    for name in names {
+        assert_eq!(clamps[name], serde_json::json!({"fluid_steps": 0, "times": 0}), "{clamps}");
+    }
+    assert!(!stderr.contains("clamped"), "a warning without a clamp: {stderr}");
+}
+
+/// Overlapping particles pack a cell past solid: its porosity is below
+/// zero, and each particle's drag factor is taken at the floor 1e-3, which
+/// the drag-porosity count books for every particle in the first fluid step
+/// (its faces, half filled, stay above the floor and are not counted).
+#[test]
+fn a_cell_packed_past_solid_counts_its_drag_clamps() {
+    use sedem::fluid::Fluid;
+    use sedem::geometry::Vec3;
+    use sedem::particles::Particles;
+    let h = 4.0e-4;
+    let grid = mixed_grid([3, 3, 3], Vec3::repeat(h));
+    let (r, count) = (5.0e-5, 200);
+    let mut particles = Particles::default();
+    for _ in 0..count {
+        particles.push(0, r, 2500.0, Vec3::repeat(1.5 * h), Vec3::zeros());
+    }
+    let mut fluid = Fluid::new(grid, water(false, false), &mut particles, &[Vec3::zeros()]).expect("fluid");
+    assert!(fluid.porosity.iter().any(|&e| e < 0.0), "the cell is not over-packed");
+    fluid.exchange(&mut particles, faer::Par::Seq).expect("solves");
+    let clamps = fluid.clamps();
+    println!("{clamps:?}");
+    assert_eq!(clamps.drag_porosity.fluid_steps, 1);
+    assert!(clamps.drag_porosity.times >= count, "{clamps:?}");
+    assert_eq!(clamps.face_porosity.times + clamps.inflow_porosity.times + clamps.pressure_controller.times, 0);
+    assert!(clamps.warning().is_some_and(|w| w.contains("for its drag law")));
+}
+
 /// A liquid-fluidised bed at Re_t = 0.1 (50 um glass in water, r = dt_f f /
 /// tau ~ 100: every sphere relaxes to the flow a hundred times per fluid
 /// step) settles from a random fill against an upflow set for eps = 0.55
@@ -391,4 +736,30 @@ fn fluidised_bed_at_low_reynolds_number_expands_as_richardson_zaki() {
     }
     assert!(run.relaxations > 30.0, "the bed should relax many times per fluid step: r = {:.1}", run.relaxations);
     assert_on_verification_page(Group::FluidisedLowRe, &table.checks);
+}
+
+/// The fluidised bed at Re_t = 12 (0.3 mm glass in water, Wen & Yu's drag,
+/// v_t from its Schiller–Naumann single-sphere drag): at the automatic
+/// fluid step and at half of it, v_t eps^n at the worst fluid step of
+/// 80-110 d / v_t of the bed's middle is within 10 % of the imposed inflow
+/// with Garside & Al-Dibouni's n = 3.94 (Wen & Yu's closure itself is 2 %
+/// above it at eps = 0.55), and the middle's mean porosity at the two steps
+/// agrees within 2 %.
+#[test]
+fn fluidised_bed_at_finite_reynolds_number_expands_as_garside_al_dibouni_at_two_fluid_steps() {
+    let (table, runs) = coupling::finite_reynolds_fluidised_table(true).unwrap_or_else(|e| panic!("{e}"));
+    println!("{table}");
+    for run in &runs {
+        println!(
+            "fluid step {:.3e} s, r {:.2}, mean porosity of the middle {:.4}, {:.1} s",
+            run.fluid_step,
+            run.relaxations,
+            run.porosity,
+            run.wall.as_secs_f64()
+        );
+    }
+    for check in &table.checks {
+        assert!(check.passes(), "{}: off by {:.3e}", check.quantity, check.relative_error());
+    }
+    assert_on_verification_page(Group::FluidisedFiniteRe, &table.checks);
 }

@@ -29,6 +29,7 @@
 #![allow(clippy::needless_range_loop)]
 
 mod boundaries;
+pub mod clamps;
 mod coupling;
 pub mod drag;
 pub mod grid;
@@ -39,8 +40,9 @@ mod self_mobility;
 
 use crate::geometry::Vec3;
 use crate::particles::Particles;
+use clamps::{ClampCounter, ClampCounts};
 pub use coupling::{cell_porosity, interval_velocity};
-use coupling::{deposit, stencils};
+use coupling::{deposit, is_held, stencils};
 use drag::DragLaw;
 use faer::Par;
 use grid::{FluidFace, Grid, Lattice};
@@ -139,6 +141,9 @@ pub struct Fluid {
     pub body_force: Vec3,
     /// The grid's self-mobility (None: no self-correction).
     pub self_mobility: Option<SelfMobility>,
+    /// Solid fraction per cell of the held and fixed particles (with the
+    /// self-correction only: they screen it).
+    held_solid: Vec<f64>,
     components: [Component; 3],
     pressure_matrix: SpdMatrix,
     pressure_solver: CgSolver,
@@ -163,6 +168,8 @@ pub struct Fluid {
     pub step_reason: String,
     /// Warnings about the grid (cells small or sparsely filled).
     pub warnings: Vec<String>,
+    /// How often each safety clamp acted.
+    clamps: ClampCounter,
 }
 
 impl Fluid {
@@ -197,6 +204,7 @@ impl Fluid {
             held_momentum: nodes.map(|n| vec![0.0; n]),
             advance: nodes.map(|n| vec![0.0; n]),
             body_force,
+            held_solid: if self_mobility.is_some() { vec![0.0; cells] } else { Vec::new() },
             self_mobility,
             components,
             pressure_matrix,
@@ -213,6 +221,7 @@ impl Fluid {
             last: ExchangeReport::default(),
             step_reason: String::new(),
             warnings: Vec::new(),
+            clamps: ClampCounter::default(),
             settings,
             grid,
         };
@@ -296,7 +305,7 @@ impl Fluid {
             // m f dt / tau. Taking too little here would hand the rest back
             // explicitly, unstable in beds; too much only slows transients.
             let rate = dt * factor / p.relaxation_time[k];
-            let is_held = p.inv_mass[k] == 0.0 || p.held[k];
+            let is_held = is_held(p, k);
             let response = p.mass[k] * if is_held { rate } else { -(-rate).exp_m1() };
             for a in 0..3 {
                 deposit(&s.faces[a], &mut taken[a], p.drag_impulse[k][a]);
@@ -342,6 +351,7 @@ impl Fluid {
         self.counters.drag += t_drag + (clock.elapsed() - t_porosity - t_drag - t_momentum - t_pressure);
         self.counters.momentum += t_momentum;
         self.counters.pressure += t_pressure;
+        self.clamps.end_step();
         self.steps += 1;
         self.next_exchange += dt;
         Ok(self.last)
@@ -371,6 +381,11 @@ impl Fluid {
     /// Largest fluid speed, m/s.
     pub fn max_speed(&self) -> f64 {
         self.velocity.iter().flatten().fold(0.0f64, |m, u| m.max(u.abs()))
+    }
+
+    /// How often each safety clamp has acted so far.
+    pub fn clamps(&self) -> ClampCounts {
+        self.clamps.counts()
     }
 }
 

@@ -2,6 +2,7 @@
 //! preconditioned, warm-started CG, so that d eps/dt + div(eps u) = 0
 //! holds to the solver tolerance; the pressure gradient on the faces.
 
+use super::clamps::{Clamp, POROSITY_FLOOR};
 use super::grid::{FluidFace, Grid, Lattice};
 use super::linsolve::{SolveFailure, SpdMatrix};
 use super::*;
@@ -85,18 +86,18 @@ impl Fluid {
 
     /// Divergence of eps u per cell plus the porosity change rate, 1/s.
     pub(super) fn continuity_residual(&self) -> Vec<f64> {
-        let dt = self.settings.time_step;
-        (0..self.grid.cell_count())
-            .map(|c| {
-                let mut div = (self.porosity[c] - self.previous_porosity[c]) / dt;
-                for b in 0..3 {
-                    let (m, q) = self.cell_faces(c, b);
-                    let flux = |n: usize| self.face_porosity[b][n] * self.velocity[b][n];
-                    div += (flux(q) - flux(m)) / self.grid.spacing[b];
-                }
-                div
-            })
-            .collect()
+        (0..self.grid.cell_count()).map(|c| self.cell_continuity_residual(c)).collect()
+    }
+
+    /// [`Self::continuity_residual`] of cell `c`, 1/s.
+    pub(super) fn cell_continuity_residual(&self, c: usize) -> f64 {
+        let mut div = (self.porosity[c] - self.previous_porosity[c]) / self.settings.time_step;
+        for b in 0..3 {
+            let (m, q) = self.cell_faces(c, b);
+            let flux = |n: usize| self.face_porosity[b][n] * self.velocity[b][n];
+            div += (flux(q) - flux(m)) / self.grid.spacing[b];
+        }
+        div
     }
 
     /// Projection: -div(kappa grad p) = -(div(eps u*) + d eps/dt), then
@@ -132,15 +133,19 @@ impl Fluid {
         for b in 0..3 {
             for n in 0..self.velocity[b].len() {
                 if self.projected(b, n) {
-                    let factor = self.medium_factor(b, n);
-                    if factor > 1.0 {
-                        // A medium's face pressure follows the face velocity,
-                        // which the predictor's copy has replaced: that node
-                        // is projected in full, implicitly in its velocity.
-                        self.velocity[b][n] /= factor;
+                    if self.components[b].unknown_of[n] == u32::MAX {
+                        // An outflow node's prediction is the flux carried
+                        // out from a cell inside, which holds no pressure
+                        // gradient of its own: adding its old one back would
+                        // leave the pressure level free to wander with every
+                        // step's mismatch. It is projected in full, and
+                        // implicitly in its velocity, which a medium's face
+                        // pressure follows.
+                        self.velocity[b][n] /= self.medium_factor(b, n);
                         continue;
                     }
-                    let eps = self.face_porosity[b][n].max(1e-3);
+                    // Counted below, where the same node is projected.
+                    let eps = self.face_porosity[b][n].max(POROSITY_FLOOR);
                     self.velocity[b][n] += self.kappa(b, n) / eps * self.pressure_gradient(b, n);
                 }
             }
@@ -163,7 +168,7 @@ impl Fluid {
         for b in 0..3 {
             for n in 0..self.velocity[b].len() {
                 if self.projected(b, n) {
-                    let eps = self.face_porosity[b][n].max(1e-3);
+                    let eps = self.clamps.floor_porosity(self.face_porosity[b][n], Clamp::FacePorosity);
                     // The medium's share of the gradient is in the factor.
                     let gradient = self.gradient_to_face(b, n, |_| 0.0);
                     self.velocity[b][n] -= self.kappa(b, n) / (eps * self.medium_factor(b, n)) * gradient;

@@ -10,10 +10,11 @@ use std::f64::consts::PI;
 use std::time::{Duration, Instant};
 
 /// Particle diameter of every scene here, m.
-const D: f64 = 1.0e-4;
+pub const D: f64 = 1.0e-4;
 /// Glass in a viscous liquid: Re ~ 1e-3, so Stokes' regime holds.
 const VISCOSITY: f64 = 0.05;
-const FLUID_DENSITY: f64 = 1000.0;
+/// Fluid density of every scene here, kg/m^3.
+pub const FLUID_DENSITY: f64 = 1000.0;
 const SOLID_DENSITY: f64 = 2500.0;
 const GRAVITY: f64 = 9.81;
 
@@ -152,7 +153,15 @@ const SUSPENSION_CELLS: f64 = 6.0;
 /// A homogeneous random suspension at solid fraction `phi` in a periodic
 /// cube of 24 d with cells of 6 d, and the drag law `drag`.
 pub fn suspension_case(phi: f64, drag: &str) -> String {
-    let side = SUSPENSION_BOX * D;
+    random_suspension(phi, drag, SUSPENSION_BOX, SUSPENSION_CELLS, 5, 0.25)
+}
+
+/// Random sequential placement of monodisperse spheres at solid fraction
+/// `phi` in a periodic cube of `side_d` diameters with cells of `cells_d`
+/// diameters, drag law `drag`, placement seed `seed`, run to `end_time` s
+/// with fluid steps of 0.01 s.
+fn random_suspension(phi: f64, drag: &str, side_d: f64, cells_d: f64, seed: u64, end_time: f64) -> String {
+    let side = side_d * D;
     let count = (phi * side.powi(3) / (PI / 6.0 * D.powi(3))).round() as usize;
     format!(
         r#"{box}
@@ -173,40 +182,89 @@ size = {{ distribution = "monodisperse", diameter = {D:e} }}
 region_min = [0.0, 0.0, 0.0]
 region_max = [{side:e}, {side:e}, {side:e}]
 count = {count}
-seed = 5
+seed = {seed}
 [run]
-end_time = 0.25
+end_time = {end_time:e}
 output_interval = 0.01
 "#,
         box = periodic_cube(side),
-        cell = SUSPENSION_CELLS * D
+        cell = cells_d * D
     )
 }
 
 /// Mean settling speed of a suspension relative to zero volume flux (the
-/// frame of a batch settling test), averaged over 0.1..0.25 s, and
-/// Richardson–Zaki's v_t eps^4.65 as the expected value.
+/// frame of a batch settling test), m/s, in a periodic box of `box_volume` m^3.
+fn batch_speed(sim: &Simulation, box_volume: f64) -> f64 {
+    let p = sim.particles();
+    let fluid = sim.fluid().expect("the scene is coupled");
+    let solid: f64 = (0..p.len()).map(|k| p.velocity[k].z * 4.0 / 3.0 * PI * p.radius[k].powi(3)).sum();
+    let flux = (solid + fluid.momentum().z / fluid.settings.density) / box_volume;
+    let mean = (0..p.len()).map(|k| p.velocity[k].z).sum::<f64>() / p.len() as f64;
+    flux - mean
+}
+
+/// Hard-sphere structure factor at zero wavenumber, Percus–Yevick's
+/// (1 - phi)^4 / (1 + 2 phi)^2 (Percus & Yevick 1958, solved by Wertheim
+/// 1963 and Thiele 1963); it has the exact low-density terms
+/// 1 - 8 phi + 34 phi^2 of the second and third virial coefficients.
+pub fn hard_sphere_structure_factor(phi: f64) -> f64 {
+    (1.0 - phi).powi(4) / (1.0 + 2.0 * phi).powi(2)
+}
+
+/// What a periodic cube of side L keeps of a random suspension's settling
+/// speed in model A: 1 - 2.8373 (a/L) f S(0). Each sphere's periodic images
+/// slow it by 2.8373 a/L of its Stokes speed F / (3 pi mu d) (Hasimoto
+/// 1959), which is 2.8373 (a/L) f of its slip F / (3 pi mu d f); the hole
+/// its neighbours leave around it cancels all but S(0) of its force at the
+/// scale of the box, and so of its images (`hard_sphere_structure_factor`).
+pub fn periodic_box_factor(a_over_l: f64, drag_factor: f64, phi: f64) -> f64 {
+    1.0 - 2.8373 * a_over_l * drag_factor * hard_sphere_structure_factor(phi)
+}
+
+/// Mean settling speed of a suspension relative to zero volume flux,
+/// averaged over 0.1..0.25 s, and Richardson–Zaki's v_t eps^4.65 in the
+/// periodic box of 24 d as the expected value: times
+/// [`periodic_box_factor`] with the drag factor f = eps^2 / eps^4.65 that
+/// makes model A settle at Richardson–Zaki's speed.
 pub fn hindered(phi: f64, drag: &str, parallel: bool) -> Result<SettlingRun, Blowup> {
     let start = Instant::now();
     let mut sim = simulation(&suspension_case(phi, drag), parallel);
     let box_volume = (SUSPENSION_BOX * D).powi(3);
-    let relative_speed = |sim: &Simulation| {
-        let p = sim.particles();
-        let fluid = sim.fluid().expect("the scene is coupled");
-        let solid: f64 = (0..p.len()).map(|k| p.velocity[k].z * 4.0 / 3.0 * PI * p.radius[k].powi(3)).sum();
-        let flux = (solid + fluid.momentum().z / fluid.settings.density) / box_volume;
-        let mean = (0..p.len()).map(|k| p.velocity[k].z).sum::<f64>() / p.len() as f64;
-        flux - mean
-    };
     sim.advance_to(0.1)?;
     let mut sum = 0.0;
     const SAMPLES: usize = 15;
     for k in 1..=SAMPLES {
         sim.advance_to(0.1 + 0.01 * k as f64)?;
-        sum += relative_speed(&sim);
+        sum += batch_speed(&sim, box_volume);
     }
-    let expected = stokes_speed() * (1.0 - phi).powf(RICHARDSON_ZAKI_EXPONENT);
+    let eps = 1.0 - phi;
+    let rz = stokes_speed() * eps.powf(RICHARDSON_ZAKI_EXPONENT);
+    let expected = rz * periodic_box_factor(0.5 / SUSPENSION_BOX, eps.powf(2.0 - RICHARDSON_ZAKI_EXPONENT), phi);
     Ok(SettlingRun { speed: sum / SAMPLES as f64, expected, wall: start.elapsed() })
+}
+
+/// Side of the boxes of the suite's [`model_settling`] runs, in diameters.
+pub const SMALL_BOX: f64 = 15.0;
+/// Cells of [`model_settling`], in diameters.
+pub const SMALL_BOX_CELLS: f64 = 3.0;
+
+/// One random configuration (placement seed `seed`) of spheres at solid
+/// fraction `phi` in a periodic cube of `side_d` diameters, cells of 3 d,
+/// plain Stokes drag: its settling speed relative to zero volume flux at
+/// 0.05 s (five fluid steps; in a box of 15 d the slowest mode decays
+/// ten-fold per step, and in 0.05 s the spheres move 0.08 d, so the
+/// configuration is the one placed), and model A's v_t eps^2 / f (f = 1) in
+/// that box ([`periodic_box_factor`]) as the expected value.
+pub fn model_settling(phi: f64, side_d: f64, seed: u64) -> Result<SettlingRun, Blowup> {
+    let start = Instant::now();
+    let mut sim = simulation(&random_suspension(phi, "stokes", side_d, SMALL_BOX_CELLS, seed, 0.05), false);
+    let box_volume = (side_d * D).powi(3);
+    let p = sim.particles();
+    let solid = (0..p.len()).map(|k| 4.0 / 3.0 * PI * p.radius[k].powi(3)).sum::<f64>() / box_volume;
+    sim.advance_to(0.05)?;
+    let eps = 1.0 - solid;
+    let expected = stokes_speed() * eps * eps * periodic_box_factor(0.5 / side_d, 1.0, solid);
+    Ok(SettlingRun { speed: batch_speed(&sim, box_volume), expected, wall: start.elapsed() })
 }
 
 /// Least-squares exponent n of v / v_t = eps^n through the origin.
@@ -226,10 +284,10 @@ pub const HINDERED_TOLERANCE: f64 = 0.1;
 pub const RICHARDSON_ZAKI_EXPONENT: f64 = 4.65;
 
 /// `sedem verify hindered`: the four suspensions with `drag` against
-/// Richardson–Zaki (10 %), and the fitted exponent.
+/// Richardson–Zaki in their periodic box (10 %), and the fitted exponent.
 pub fn hindered_table(drag: &str, parallel: bool) -> Result<(Table, f64), Blowup> {
     let mut table = Table {
-        title: format!("Hindered settling, {drag} drag, against Richardson-Zaki v_t eps^4.65"),
+        title: format!("Hindered settling, {drag} drag, against Richardson-Zaki v_t eps^4.65 in the periodic box"),
         checks: Vec::new(),
     };
     let mut points = Vec::new();
@@ -251,6 +309,12 @@ pub fn hindered_table(drag: &str, parallel: bool) -> Result<(Table, f64), Blowup
 /// with fluid fed from the top at superficial speed `speed`, the dense-bed
 /// drag law and cells of 4 d.
 pub fn bed_case(speed: f64) -> String {
+    bed_case_with(speed, VISCOSITY, "carman_kozeny")
+}
+
+/// The fixed bed of [`bed_case`] in a fluid of `viscosity` (Pa s) with the
+/// drag law `drag`.
+pub fn bed_case_with(speed: f64, viscosity: f64, drag: &str) -> String {
     let spacing = D * (1.0 + 1e-9);
     let (side, height) = (12.0 * spacing, 36.0 * D);
     format!(
@@ -266,11 +330,11 @@ y_max = "periodic"
 z_min = "wall"
 z_max = "open"
 [fluid]
-viscosity = {VISCOSITY:e}
+viscosity = {viscosity:e}
 density = {FLUID_DENSITY:e}
 coupling = true
 cell_size = {cell:e}
-drag = "carman_kozeny"
+drag = "{drag}"
 inflow_velocity = {speed:e}
 [fluid.boundaries]
 z_min = "outflow"
@@ -304,15 +368,7 @@ pub const BED_TOLERANCE: f64 = 0.15;
 /// dp/L = 180 mu U (1-eps)^2 / (eps^3 d^2) at the porosity measured there.
 pub fn fixed_bed(parallel: bool) -> Result<(Check, f64), Blowup> {
     let speed = 2.0e-4;
-    let mut sim = simulation(&bed_case(speed), parallel);
-    sim.advance_to(0.02)?;
-    let fluid = sim.fluid().expect("the scene is coupled");
-    let [nx, ny, _] = fluid.grid.cells;
-    let layer = |k: usize, field: &[f64]| (0..nx * ny).map(|c| field[c + nx * ny * k]).sum::<f64>() / (nx * ny) as f64;
-    let (lo, hi) = (1, 4);
-    let h = fluid.grid.spacing.z;
-    let gradient = (layer(hi, &fluid.pressure) - layer(lo, &fluid.pressure)) / ((hi - lo) as f64 * h);
-    let eps = (lo..=hi).map(|k| layer(k, &fluid.porosity)).sum::<f64>() / (hi - lo + 1) as f64;
+    let (gradient, eps) = bed_gradient(&bed_case(speed), parallel)?;
     let carman_kozeny = 180.0 * VISCOSITY * speed * (1.0 - eps).powi(2) / (eps.powi(3) * D * D);
     Ok((
         Check {
@@ -325,8 +381,36 @@ pub fn fixed_bed(parallel: bool) -> Result<(Check, f64), Blowup> {
     ))
 }
 
-/// Water, the liquid of the fluidised beds: viscosity (Pa s) and density (kg/m^3).
-const WATER_VISCOSITY: f64 = 1.0e-3;
+/// Pressure gradient (Pa/m) inside the fixed bed of `text` at t = 0.02 s,
+/// between the cell layers 1 and 4 of its 6 (away from its ends), and the
+/// mean porosity of those layers.
+fn bed_gradient(text: &str, parallel: bool) -> Result<(f64, f64), Blowup> {
+    let mut sim = simulation(text, parallel);
+    sim.advance_to(0.02)?;
+    let fluid = sim.fluid().expect("the scene is coupled");
+    let [nx, ny, _] = fluid.grid.cells;
+    let layer = |k: usize, field: &[f64]| (0..nx * ny).map(|c| field[c + nx * ny * k]).sum::<f64>() / (nx * ny) as f64;
+    let (lo, hi) = (1, 4);
+    let h = fluid.grid.spacing.z;
+    let gradient = (layer(hi, &fluid.pressure) - layer(lo, &fluid.pressure)) / ((hi - lo) as f64 * h);
+    let eps = (lo..=hi).map(|k| layer(k, &fluid.porosity)).sum::<f64>() / (hi - lo + 1) as f64;
+    Ok((gradient, eps))
+}
+
+/// Water's viscosity, Pa s: the finite-Reynolds bed is in water.
+pub const WATER_VISCOSITY: f64 = 1.0e-3;
+
+/// The fixed bed of [`bed_case`] in water crossed at the superficial
+/// Reynolds number `reynolds` = rho d U / mu (the drag laws' Re of a
+/// particle held in it) with the drag law `drag`: its pressure gradient
+/// (Pa/m) inside and porosity there, and the superficial speed U (m/s).
+pub fn finite_reynolds_bed(drag: &str, reynolds: f64) -> Result<(f64, f64, f64), Blowup> {
+    let speed = reynolds * WATER_VISCOSITY / (FLUID_DENSITY * D);
+    let (gradient, eps) = bed_gradient(&bed_case_with(speed, WATER_VISCOSITY, drag), false)?;
+    Ok((gradient, eps, speed))
+}
+
+/// Water's density, kg/m^3: the fluidised beds are in water.
 const WATER_DENSITY: f64 = 1000.0;
 
 /// A liquid-fluidised bed of glass spheres in water: a laterally periodic
@@ -360,7 +444,7 @@ fn richardson_zaki_creeping(_re_t: f64) -> f64 {
 
 /// The bed at Re_t = 0.1 (d = 50 um): each sphere relaxes to the flow ~100
 /// times within a fluid step (r = dt_f f / tau ~ 100), the regime in which
-/// the held rule and the free particles' pressure share decide stability.
+/// the held rule decides stability.
 pub const CREEPING_BED: FluidisedBed = FluidisedBed {
     diameter: 5.0e-5,
     drag: DragLaw::DiFelice,
@@ -368,6 +452,31 @@ pub const CREEPING_BED: FluidisedBed = FluidisedBed {
     time_step: 6.5e-5,
     exponent: richardson_zaki_creeping,
 };
+
+/// Garside & Al-Dibouni's (1977) exponent at the terminal Reynolds number
+/// `re_t`: (5.1 - n) / (n - 2.7) = 0.1 Re_t^0.9, with U_i = v_t.
+pub fn garside_al_dibouni(re_t: f64) -> f64 {
+    let a = 0.1 * re_t.powf(0.9);
+    (5.1 + 2.7 * a) / (1.0 + a)
+}
+
+/// The bed at Re_t = 12 (d = 0.3 mm) with Wen & Yu's closure, whose
+/// Schiller–Naumann drag gives v_t = 4.02e-2 m/s: there Wen & Yu's own
+/// bed, U = eps^2 v_Stokes / f, sits within -1 % ... +5 % of Garside &
+/// Al-Dibouni at eps = 0.5-0.6 (Di Felice's law +14 ... +21 %; at Re_t ~ 1
+/// every closure here is 25-40 % off their fit, whose low-Re n is 5.1).
+/// Each sphere relaxes within about half a fluid step (r ~ 0.5).
+pub const FINITE_RE_BED: FluidisedBed = FluidisedBed {
+    diameter: 3.0e-4,
+    drag: DragLaw::WenYu,
+    modulus: 1.0e4,
+    time_step: 7.5e-5,
+    exponent: garside_al_dibouni,
+};
+
+/// Tolerance of the finite-Re bed's porosity at half the fluid step against
+/// that at the automatic step.
+pub const FLUID_STEP_TOLERANCE: f64 = 0.02;
 
 /// Sampling window of the beds, in d / v_t: from when the bed's middle has
 /// come to rest.
@@ -538,6 +647,34 @@ pub fn fluidised_check(run: &FluidisedRun) -> Check {
         simulated: run.richardson_zaki(run.worst_porosity),
         tolerance: Some(FLUIDISED_TOLERANCE),
     }
+}
+
+/// `sedem verify fluidised`, second table: the bed at Re_t = 12 against
+/// Garside & Al-Dibouni at the automatic fluid step and at half of it, and
+/// the middle's mean porosity at half the step against that at the whole.
+pub fn finite_reynolds_fluidised_table(parallel: bool) -> Result<(Table, [FluidisedRun; 2]), Blowup> {
+    let whole = fluidised_bed(&FINITE_RE_BED, 1.0, parallel)?;
+    let half = fluidised_bed(&FINITE_RE_BED, 0.5, parallel)?;
+    let table = Table {
+        title: format!(
+            "Liquid-fluidised bed (glass in water, Re_t = {:.1}, Wen-Yu drag) against Garside-Al-Dibouni, n = {:.3}",
+            whole.reynolds, whole.exponent
+        ),
+        checks: vec![
+            fluidised_check(&whole),
+            fluidised_check(&half),
+            Check {
+                quantity: format!(
+                    "mean porosity of the middle, fluid step {:.3e} s (analytic) and half of it",
+                    whole.fluid_step
+                ),
+                analytic: whole.porosity,
+                simulated: half.porosity,
+                tolerance: Some(FLUID_STEP_TOLERANCE),
+            },
+        ],
+    };
+    Ok((table, [whole, half]))
 }
 
 /// `sedem verify fluidised`: the creeping bed against Richardson–Zaki.

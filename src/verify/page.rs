@@ -13,7 +13,8 @@ use super::column::{
     self, BOUNCE_STEPS_PER_COLLISION, BOUNCE_TOLERANCE, BOUNCES, DEFAULT_STEPS_PER_COLLISION, VerifyError,
 };
 use super::coupling::{
-    self, BED_TOLERANCE, FLUIDISED_TOLERANCE, HINDERED_TOLERANCE, RICHARDSON_ZAKI_EXPONENT, STOKES_TOLERANCE,
+    self, BED_TOLERANCE, FLUID_STEP_TOLERANCE, FLUIDISED_TOLERANCE, HINDERED_TOLERANCE, RICHARDSON_ZAKI_EXPONENT,
+    STOKES_TOLERANCE,
 };
 use super::{Check, Table};
 
@@ -54,6 +55,9 @@ pub enum Group {
     Bed,
     /// A liquid-fluidised bed at Re_t = 0.1 against Richardson–Zaki.
     FluidisedLowRe,
+    /// A liquid-fluidised bed at Re_t = 12 against Garside–Al-Dibouni, at two
+    /// fluid steps.
+    FluidisedFiniteRe,
 }
 
 /// The static part of one row.
@@ -73,8 +77,15 @@ pub struct Entry {
 
 impl Group {
     /// Every group, in the page's order.
-    pub const ALL: [Group; 6] =
-        [Group::Column, Group::Bounce, Group::Stokes, Group::Hindered, Group::Bed, Group::FluidisedLowRe];
+    pub const ALL: [Group; 7] = [
+        Group::Column,
+        Group::Bounce,
+        Group::Stokes,
+        Group::Hindered,
+        Group::Bed,
+        Group::FluidisedLowRe,
+        Group::FluidisedFiniteRe,
+    ];
 
     /// The title of the group's text table.
     pub fn title(self) -> &'static str {
@@ -85,6 +96,7 @@ impl Group {
             Group::Hindered => "hindered settling, Di Felice drag, against Richardson-Zaki",
             Group::Bed => "fixed bed against Carman-Kozeny",
             Group::FluidisedLowRe => "liquid-fluidised bed at Re_t = 0.1 against Richardson-Zaki",
+            Group::FluidisedFiniteRe => "liquid-fluidised bed at Re_t = 12 against Garside-Al-Dibouni",
         }
     }
 
@@ -101,6 +113,10 @@ impl Group {
             Group::FluidisedLowRe => {
                 ("sedem verify fluidised", "coupling::fluidised_bed_at_low_reynolds_number_expands_as_richardson_zaki")
             }
+            Group::FluidisedFiniteRe => (
+                "sedem verify fluidised",
+                "coupling::fluidised_bed_at_finite_reynolds_number_expands_as_garside_al_dibouni_at_two_fluid_steps",
+            ),
         }
     }
 
@@ -192,7 +208,11 @@ impl Group {
                     .map(|phi| {
                         entry(
                             format!("hindered settling speed, solid fraction {phi}, m/s"),
-                            format!("Richardson–Zaki (1954) v_t ε^{RICHARDSON_ZAKI_EXPONENT}"),
+                            format!(
+                                "Richardson–Zaki (1954) v_t ε^{RICHARDSON_ZAKI_EXPONENT} in the periodic box of 24 d: \
+                                 × (1 − 2.8373 (a/L) f S(0)), f = ε^(2 − {RICHARDSON_ZAKI_EXPONENT}), S(0) of hard \
+                                 spheres (Hasimoto 1959; Percus–Yevick)"
+                            ),
                             Some(HINDERED_TOLERANCE),
                         )
                     })
@@ -219,6 +239,27 @@ impl Group {
                 ),
                 Some(FLUIDISED_TOLERANCE),
             )],
+            Group::FluidisedFiniteRe => {
+                let reference = "the imposed inflow U, set for ε = 0.55 by Richardson–Zaki's U = v_t ε^n with Garside \
+                                 & Al-Dibouni's (1977) n: (5.1 − n) / (n − 2.7) = 0.1 Re_t^0.9, v_t of Schiller–Naumann's \
+                                 drag"
+                    .to_string();
+                let worst = |step: &str| {
+                    format!(
+                        "fluidised bed at Re_t = 12, Wen–Yu drag, {step}: v_t ε^n at the worst sample of the middle's \
+                         porosity ε over 80–110 d / v_t, m/s"
+                    )
+                };
+                vec![
+                    entry(worst("automatic fluid step"), reference.clone(), Some(FLUIDISED_TOLERANCE)),
+                    entry(worst("half the fluid step"), reference, Some(FLUIDISED_TOLERANCE)),
+                    entry(
+                        "fluidised bed at Re_t = 12: mean porosity of the middle at half the fluid step".into(),
+                        "the same at the automatic fluid step".into(),
+                        Some(FLUID_STEP_TOLERANCE),
+                    ),
+                ]
+            }
         }
     }
 
@@ -235,6 +276,7 @@ impl Group {
             }
             Group::Bed => vec![coupling::fixed_bed(true)?.0],
             Group::FluidisedLowRe => coupling::fluidised_table(true)?.0.checks,
+            Group::FluidisedFiniteRe => coupling::finite_reynolds_fluidised_table(true)?.0.checks,
         })
     }
 }
