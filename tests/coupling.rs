@@ -711,16 +711,18 @@ fn a_cell_packed_past_solid_counts_its_drag_clamps() {
     assert!(clamps.warning().is_some_and(|w| w.contains("for its drag law")));
 }
 
-/// A liquid-fluidised bed at Re_t = 0.1 (50 um glass in water, r = dt_f f /
-/// tau ~ 100: every sphere relaxes to the flow a hundred times per fluid
-/// step) settles from a random fill against an upflow set for eps = 0.55
-/// into a bed whose middle (3-12 d above the floor) has, at every fluid
-/// step from 80 to 110 d / v_t, a porosity whose Richardson–Zaki inflow
-/// v_t eps^4.65 is within 10 % of the imposed one (Di Felice's closure
-/// itself sits 3 % above it at eps = 0.55). Its spheres touch their
-/// neighbours and are slower than a tenth of v_t, but their drag carries
-/// them: held, they were charged the drag of a packed bed and the bed rang
-/// up until a contact ran away.
+/// A liquid-fluidised bed at Re_t = 0.1 (1,260 spheres of 50 um glass in
+/// water across 3 x 3 cells, r = dt_f f / tau ~ 100: every sphere relaxes to
+/// the flow a hundred times per fluid step) settles from a random fill
+/// against an upflow set for eps = 0.55 into a bed whose middle (3-12 d
+/// above the floor), averaged over every fluid step from 80 to 140 d / v_t,
+/// has a porosity whose Richardson–Zaki inflow v_t eps^4.65 is within 10 %
+/// of the imposed one (Di Felice's closure sits 3 % above it at eps = 0.55,
+/// the self-correction a few % more). Its spheres touch their neighbours and
+/// are slower than a tenth of v_t, but their drag carries them: held, they
+/// were charged a packed bed's drag and the bed rang up until a contact ran
+/// away; free but without their share of the pressure passed on within the
+/// step, the bed rang up at ~130 d / v_t.
 #[test]
 fn fluidised_bed_at_low_reynolds_number_expands_as_richardson_zaki() {
     let (table, run) = coupling::fluidised_table(true).unwrap_or_else(|e| panic!("{e}"));

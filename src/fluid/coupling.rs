@@ -195,7 +195,8 @@ impl Fluid {
     }
 
     /// Momentum booked but not yet delivered, N s: what the implicit
-    /// particle response took from the fluid ahead of the particles, and the
+    /// particle response (and the free particles' share of the pressure
+    /// change) took from the fluid ahead of the particles, and the
     /// pressure impulse the particles will receive in the coming interval.
     /// Particles + fluid + this is what the exchange conserves.
     pub fn momentum_in_transit(&self, p: &Particles) -> Vec3 {

@@ -19,9 +19,11 @@
 //! the fluid treats their response implicitly: over a step dt a particle's
 //! drag impulse grows with the fluid velocity at the rate
 //! B = m (1 - e^(-dt f / tau)) <= m, which the predictor carries on its
-//! diagonal (a particle held in a packing resists as m f dt / tau). The
-//! drag so charged ahead is booked and refunded in the next step against
-//! the impulse the particles really took, so the exchange stays exactly
+//! diagonal (a particle held in a packing resists as m f dt / tau). A free
+//! particle also hands the pressure-gradient force it feels on to the fluid
+//! through its drag, which the projection takes implicitly. What is so
+//! charged ahead is booked and refunded in the next step against the
+//! impulse the particles really took, so the exchange stays exactly
 //! momentum-conserving ([`Fluid::momentum_in_transit`]).
 
 // The lattice loops index several parallel arrays (velocity, porosity,
@@ -42,7 +44,7 @@ use crate::geometry::Vec3;
 use crate::particles::Particles;
 use clamps::{ClampCounter, ClampCounts};
 pub use coupling::{cell_porosity, interval_velocity};
-use coupling::{deposit, is_held, stencils};
+use coupling::{deposit, is_held, stencils, volume};
 use drag::DragLaw;
 use faer::Par;
 use grid::{FluidFace, Grid, Lattice};
@@ -136,6 +138,10 @@ pub struct Fluid {
     held_momentum: [Vec<f64>; 3],
     /// Momentum taken ahead by the implicit response, per face node, N s.
     advance: [Vec<f64>; 3],
+    /// Volume of the free particles at each face node times the share of a
+    /// steady force on them that their drag hands on to the fluid over one
+    /// step, m^3 (see [`Fluid::kappa`]).
+    pressure_share: [Vec<f64>; 3],
     /// Force per unit volume on fluid and particles alike that balances
     /// the suspension's weight along periodic axes, N/m^3.
     pub body_force: Vec3,
@@ -203,6 +209,7 @@ impl Fluid {
             held_response: nodes.map(|n| vec![0.0; n]),
             held_momentum: nodes.map(|n| vec![0.0; n]),
             advance: nodes.map(|n| vec![0.0; n]),
+            pressure_share: nodes.map(|n| vec![0.0; n]),
             body_force,
             held_solid: if self_mobility.is_some() { vec![0.0; cells] } else { Vec::new() },
             self_mobility,
@@ -291,7 +298,13 @@ impl Fluid {
 
         // Momentum the particles took (spread back), and their response.
         let mut taken: [Vec<f64>; 3] = self.velocity.clone().map(|v| vec![0.0; v.len()]);
-        for field in self.response.iter_mut().chain(&mut self.held_response).chain(&mut self.held_momentum) {
+        for field in self
+            .response
+            .iter_mut()
+            .chain(&mut self.pressure_share)
+            .chain(&mut self.held_response)
+            .chain(&mut self.held_momentum)
+        {
             field.iter_mut().for_each(|b| *b = 0.0);
         }
         for k in 0..p.len() {
@@ -307,7 +320,12 @@ impl Fluid {
             let rate = dt * factor / p.relaxation_time[k];
             let is_held = is_held(p, k);
             let response = p.mass[k] * if is_held { rate } else { -(-rate).exp_m1() };
+            // A free particle relaxes to a steady extra force F over the step
+            // and hands F dt (1 - (1 - e^(-rate)) / rate) of its impulse on to
+            // the fluid through its drag; a held one hands it to its contacts.
+            let share = if is_held { 0.0 } else { volume(p.radius[k]) * (1.0 + (-rate).exp_m1() / rate) };
             for a in 0..3 {
+                deposit(&s.faces[a], &mut self.pressure_share[a], share);
                 deposit(&s.faces[a], &mut taken[a], p.drag_impulse[k][a]);
                 deposit(&s.faces[a], &mut self.response[a], response);
                 if is_held {
@@ -322,7 +340,9 @@ impl Fluid {
         let old_velocity = self.velocity.clone();
         self.predict(&taken, par)?;
         let t_momentum = clock.elapsed() - t_porosity - t_drag;
+        let gradient_before = self.unknown_gradients();
         self.project(par)?;
+        let gradient_after = self.unknown_gradients();
         let t_pressure = clock.elapsed() - t_porosity - t_drag - t_momentum;
         for a in 0..3 {
             for (n, adv) in self.advance[a].iter_mut().enumerate() {
@@ -330,7 +350,12 @@ impl Fluid {
                     0.0
                 } else {
                     let free = self.response[a][n] - self.held_response[a][n];
+                    // The projection moved the fluid by the free particles'
+                    // share of the pressure change before their drag brings
+                    // it: booked like the response, refunded when it comes.
+                    let pressure = self.pressure_share[a][n] * (gradient_after[a][n] - gradient_before[a][n]);
                     self.response[a][n] * self.velocity[a][n] - free * old_velocity[a][n] - self.held_momentum[a][n]
+                        + dt * pressure
                 };
             }
         }
@@ -355,6 +380,16 @@ impl Fluid {
         self.steps += 1;
         self.next_exchange += dt;
         Ok(self.last)
+    }
+
+    /// Pressure gradient on every face node whose velocity is an unknown
+    /// of the predictor (0 elsewhere), Pa/m.
+    fn unknown_gradients(&self) -> [Vec<f64>; 3] {
+        [0, 1, 2].map(|a| {
+            (0..self.velocity[a].len())
+                .map(|n| if self.components[a].unknown_of[n] == u32::MAX { 0.0 } else { self.pressure_gradient(a, n) })
+                .collect()
+        })
     }
 
     /// Cell-centred interstitial velocity component `a` (the mean of the

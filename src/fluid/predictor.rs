@@ -280,12 +280,24 @@ impl Fluid {
         out
     }
 
-    /// Coefficient kappa = dt eps^2 V / (F + B) of a face node (m^3 s / kg):
-    /// eps u changes by -kappa grad p in the projection.
+    /// Coefficient kappa = dt eps (eps + s) V / (F + B) of a face node
+    /// (m^3 s / kg): eps u changes by -kappa grad p in the projection. s is
+    /// the free particles' pressure share (`pressure_share` / V): the
+    /// pressure-gradient force a free particle feels reaches the fluid
+    /// through its drag within the step (the whole of it once the step is
+    /// many relaxation times), so the fluid answers a pressure change on
+    /// eps + s of its volume, as the suspension does. Left to the next
+    /// step, that share came back to the fluid one step late: in a dense
+    /// suspension whose particles relax within the step, an oscillation
+    /// that grows once the solid fraction nears the porosity.
     pub(super) fn kappa(&self, a: usize, n: usize) -> f64 {
         let v = self.grid.node_volume(Lattice::Faces(a), n);
         let eps = self.face_porosity[a][n];
-        let response = if self.components[a].unknown_of[n] == u32::MAX { 0.0 } else { self.response[a][n] };
-        self.settings.time_step * eps * eps * v / (self.settings.density * eps * v + response)
+        let (response, share) = if self.components[a].unknown_of[n] == u32::MAX {
+            (0.0, 0.0)
+        } else {
+            (self.response[a][n], self.pressure_share[a][n] / v)
+        };
+        self.settings.time_step * eps * (eps + share) * v / (self.settings.density * eps * v + response)
     }
 }

@@ -229,16 +229,22 @@ impl Group {
                 "Carman–Kozeny 180 μ U (1 − ε)² / (ε³ d²) at the measured ε (Kozeny 1927; Carman 1937)".into(),
                 Some(BED_TOLERANCE),
             )],
-            Group::FluidisedLowRe => vec![entry(
-                "fluidised bed at Re_t = 0.1 (r = Δt_f f / τ ≈ 100): v_t ε^n at the worst sample of the middle's \
-                 porosity ε over 80–110 d / v_t, m/s"
-                    .into(),
-                format!(
+            Group::FluidisedLowRe => {
+                let reference = format!(
                     "the imposed inflow U, set for ε = 0.55 by Richardson–Zaki (1954) U = v_t ε^n, \
                      n = {RICHARDSON_ZAKI_EXPONENT} for Re_t < 0.2"
-                ),
-                Some(FLUIDISED_TOLERANCE),
-            )],
+                );
+                vec![
+                    entry(
+                        "fluidised bed at Re_t = 0.1 (r = Δt_f f / τ ≈ 100): v_t ε^n at the mean porosity ε of the \
+                         bed's middle over 80–140 d / v_t, m/s"
+                            .into(),
+                        reference.clone(),
+                        Some(FLUIDISED_TOLERANCE),
+                    ),
+                    entry("the same at the worst sample of the window, m/s".into(), reference, None),
+                ]
+            }
             Group::FluidisedFiniteRe => {
                 let reference = "the imposed inflow U, set for ε = 0.55 by Richardson–Zaki's U = v_t ε^n with Garside \
                                  & Al-Dibouni's (1977) n: (5.1 − n) / (n − 2.7) = 0.1 Re_t^0.9, v_t of Schiller–Naumann's \
