@@ -765,3 +765,81 @@ fn fluidised_bed_at_finite_reynolds_number_expands_as_garside_al_dibouni_at_two_
     }
     assert_on_verification_page(Group::FluidisedFiniteRe, &table.checks);
 }
+
+/// The suspension of [`pressure_carries_the_suspension_next_to_walls`]: a
+/// simple cubic lattice of 0.1 mm spheres at spacing 2 d (solid fraction
+/// pi/48) filling a box of 3 x 3 x 4 cells of 4 d between a floor and a
+/// lid, periodic sideways, in a liquid of 0.05 Pa s. The spheres are
+/// barely denser than the liquid (1050 kg/m^3), so the suspension stays
+/// homogeneous over the test (it settles 0.5 um), and tau = 12 us is 1/86
+/// of the fixed 1 ms fluid step.
+const CLOSED_SUSPENSION: &str = r#"
+[domain]
+min = [0.0, 0.0, 0.0]
+max = [1.2e-3, 1.2e-3, 1.6e-3]
+[domain.boundaries]
+x_min = "periodic"
+x_max = "periodic"
+y_min = "periodic"
+y_max = "periodic"
+[fluid]
+viscosity = 0.05
+density = 1000.0
+coupling = true
+cell_size = 4.0e-4
+time_step = 1.0e-3
+[[material]]
+name = "beads"
+density = 1050.0
+modulus = 1.0e7
+[[particles]]
+layout = "lattice"
+material = "beads"
+diameter = 1.0e-4
+origin = [1.0e-4, 1.0e-4, 1.0e-4]
+spacing = 2.0e-4
+counts = [6, 6, 8]
+[run]
+end_time = 0.01
+output_interval = 1.0e-3
+"#;
+
+/// A homogeneous suspension between a floor and a lid: its weight beyond
+/// buoyancy, phi (rho_s - rho) g per unit volume, is carried by the
+/// pressure gradient, so every sphere, also those within a cell of the
+/// floor and the lid, takes phi (rho_s - rho) g V_p = phi W from the
+/// pressure (model A: the drag carries the rest, eps W). On the lattice the
+/// porosity of the cells and faces is uniform, so this holds exactly but
+/// for the return flow: the sediment growing at the floor displaces liquid
+/// upwards, at zero velocity on the walls, and its viscous stress there is
+/// d^2 / (18 h^2) = 0.35 % of the weight per volume (measured 0.4 %). The
+/// first step hands the pressure of the drag the spheres took before they
+/// had any pressure support, and the exchange settles within a few steps
+/// (to 1e-4 by the 10th). Hence 1 % for every sphere at the 10th step.
+#[test]
+fn pressure_carries_the_suspension_next_to_walls() {
+    let mut sim = simulation(CLOSED_SUSPENSION);
+    let (h, g, d) = (4.0e-4, 9.81, 1.0e-4);
+    let phi = std::f64::consts::PI / 48.0;
+    let support = phi * (1050.0 - 1000.0) * g * std::f64::consts::PI / 6.0 * d * d * d;
+    let mut worst = (0.0f64, 0.0f64);
+    for step in 1..=10 {
+        sim.advance_to(step as f64 * 1.0e-3).expect("stable");
+        let p = sim.particles();
+        // The pressure force handed to each sphere for the coming interval.
+        let ratio = |k: usize| p.fluid_acceleration[k].z * p.mass[k] / support;
+        let (mut bottom, mut rest) = ((f64::INFINITY, f64::NEG_INFINITY), (f64::INFINITY, f64::NEG_INFINITY));
+        for k in 0..p.len() {
+            let range = if p.position[k].z < h { &mut bottom } else { &mut rest };
+            *range = (range.0.min(ratio(k)), range.1.max(ratio(k)));
+        }
+        println!(
+            "fluid step {step}: pressure force / (phi W) in the bottom cells {:.5}..{:.5}, above {:.5}..{:.5}",
+            bottom.0, bottom.1, rest.0, rest.1
+        );
+        let off = |r: (f64, f64)| (r.0 - 1.0).abs().max((r.1 - 1.0).abs());
+        worst = (off(bottom), off(rest));
+    }
+    assert!(worst.0 < 1e-2, "the bottom cells' spheres are off phi W by {:.3e}", worst.0);
+    assert!(worst.1 < 1e-2, "the spheres above are off phi W by {:.3e}", worst.1);
+}

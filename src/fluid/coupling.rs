@@ -162,7 +162,7 @@ impl Fluid {
             // eps grad p and the spheres' V grad p then sum to grad p.
             let gradient = Vec3::from_fn(|a, _| {
                 let share = self.grid.stencil(Lattice::Faces(a), &p.position[k]);
-                share.iter().map(|&(n, w)| w * self.pressure_gradient(a, n as usize)).sum::<f64>()
+                share.iter().map(|&(n, w)| w * self.particle_gradient(a, n as usize)).sum::<f64>()
             });
             let v = volume(p.radius[k]);
             p.fluid_velocity[k] = u;

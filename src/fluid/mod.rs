@@ -142,6 +142,10 @@ pub struct Fluid {
     /// steady force on them that their drag hands on to the fluid over one
     /// step, m^3 (see [`Fluid::kappa`]).
     pressure_share: [Vec<f64>; 3],
+    /// Pressure gradient on the face nodes whose normal velocity is imposed
+    /// (walls, inflow faces), Pa/m, from their own momentum balance (zero
+    /// on the other nodes; see [`Fluid::hold_boundary_nodes`]).
+    held_gradient: [Vec<f64>; 3],
     /// Force per unit volume on fluid and particles alike that balances
     /// the suspension's weight along periodic axes, N/m^3.
     pub body_force: Vec3,
@@ -210,6 +214,7 @@ impl Fluid {
             held_momentum: nodes.map(|n| vec![0.0; n]),
             advance: nodes.map(|n| vec![0.0; n]),
             pressure_share: nodes.map(|n| vec![0.0; n]),
+            held_gradient: nodes.map(|n| vec![0.0; n]),
             body_force,
             held_solid: if self_mobility.is_some() { vec![0.0; cells] } else { Vec::new() },
             self_mobility,
@@ -343,6 +348,7 @@ impl Fluid {
         let gradient_before = self.unknown_gradients();
         self.project(par)?;
         let gradient_after = self.unknown_gradients();
+        self.hold_boundary_nodes(&taken);
         let t_pressure = clock.elapsed() - t_porosity - t_drag - t_momentum;
         for a in 0..3 {
             for (n, adv) in self.advance[a].iter_mut().enumerate() {

@@ -72,6 +72,44 @@ impl Fluid {
         self.gradient_to_face(b, n, |side| self.medium_pressure(b, n, side))
     }
 
+    /// Pressure gradient on face node `n` of lattice `b` as the particles
+    /// feel it, Pa/m: [`Self::pressure_gradient`], and on the nodes whose
+    /// velocity is imposed the gradient that holds it ([`Self::hold_boundary_nodes`]).
+    pub(super) fn particle_gradient(&self, b: usize, n: usize) -> f64 {
+        if self.projected(b, n) { self.pressure_gradient(b, n) } else { self.held_gradient[b][n] }
+    }
+
+    /// The pressure gradient on the face nodes whose normal velocity is
+    /// imposed (walls and inflow faces) after a step in which the particles
+    /// took `taken` (N s) from the fluid at each node. The projection needs
+    /// none there, but the particles within a cell of such a face have part
+    /// of their stencil on it: with the velocity held, eps V grad p balances
+    /// the force on the node's fluid, the drag spread onto it and the
+    /// viscous force of the node a cell inside (the wall-normal momentum
+    /// equation, the compatible Neumann condition of a projection method;
+    /// Gresho & Sani 1987; Johnston & Liu 2002). A sphere next to a wall
+    /// then keeps the pressure support of its whole stencil, and the wall
+    /// takes what the spheres' share of the node (1 - eps of it) receives.
+    pub(super) fn hold_boundary_nodes(&mut self, taken: &[Vec<f64>; 3]) {
+        let dt = self.settings.time_step;
+        for b in 0..3 {
+            let lattice = Lattice::Faces(b);
+            let d = self.grid.dims(lattice);
+            let stride = [1, d[0], d[0] * d[1]][b];
+            let viscous = self.settings.viscosity * self.grid.cell_volume() / self.grid.spacing[b].powi(2);
+            for n in 0..self.velocity[b].len() {
+                if self.projected(b, n) {
+                    continue;
+                }
+                let Some(side) = self.grid.boundary_side(lattice, n) else { continue };
+                let inner = if side == 0 { n + stride } else { n - stride };
+                let force = viscous * (self.velocity[b][inner] - self.velocity[b][n]) - taken[b][n] / dt;
+                let held = self.face_porosity[b][n].max(1e-3) * self.grid.node_volume(lattice, n);
+                self.held_gradient[b][n] = force / held;
+            }
+        }
+    }
+
     /// As [`Self::pressure_gradient`] with the face pressure `face(side)` on
     /// outflow faces.
     pub(super) fn gradient_to_face(&self, b: usize, n: usize, face: impl Fn(usize) -> f64) -> f64 {
