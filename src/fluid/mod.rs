@@ -327,8 +327,10 @@ impl Fluid {
             let response = p.mass[k] * if is_held { rate } else { -(-rate).exp_m1() };
             // A free particle relaxes to a steady extra force F over the step
             // and hands F dt (1 - (1 - e^(-rate)) / rate) of its impulse on to
-            // the fluid through its drag; a held one hands it to its contacts.
-            let share = if is_held { 0.0 } else { volume(p.radius[k]) * (1.0 + (-rate).exp_m1() / rate) };
+            // the fluid through its drag (rate / 2 as rate -> 0, where the
+            // quotient loses its digits); a held one hands it to its contacts.
+            let handed = if rate < 1e-6 { 0.5 * rate } else { 1.0 + (-rate).exp_m1() / rate };
+            let share = if is_held { 0.0 } else { volume(p.radius[k]) * handed };
             for a in 0..3 {
                 deposit(&s.faces[a], &mut self.pressure_share[a], share);
                 deposit(&s.faces[a], &mut taken[a], p.drag_impulse[k][a]);
