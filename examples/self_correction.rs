@@ -16,9 +16,10 @@
 use sedem::case::Case;
 use sedem::fluid::SelfMobility;
 use sedem::fluid::grid::{FluidFace, Grid, Lattice};
+use sedem::fluid::hard_sphere_structure_factor;
 use sedem::geometry::Vec3;
 use sedem::simulation::{RunOptions, Simulation};
-use sedem::verify::coupling::{hard_sphere_structure_factor, model_settling, single_particle_case};
+use sedem::verify::coupling::{model_settling, single_particle_case};
 
 /// Diameter of the spheres, m.
 const D: f64 = 1e-4;

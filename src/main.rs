@@ -346,13 +346,9 @@ fn verify_coupled(which: Verification) -> ExitCode {
             Verification::Hindered => {
                 let (table, exponent) = coupling::hindered_table("di_felice", true)?;
                 println!("{table}fitted exponent n = {exponent:.2} (Richardson-Zaki: 4.65)\n");
-                let (mut stokes, plain) = coupling::hindered_table("stokes", true)?;
-                stokes.title =
-                    "Plain Stokes drag (a report, not a check: it settles as eps^2, see docs/model.md)".into();
-                println!(
-                    "{stokes}fitted exponent n = {plain:.2} with plain Stokes drag (not a check: see docs/model.md)"
-                );
-                Ok(table.passes())
+                let (stokes, plain) = coupling::hindered_table("stokes", true)?;
+                println!("{stokes}fitted exponent n = {plain:.2} with plain Stokes drag (model A: 2, docs/model.md)");
+                Ok(table.passes() && stokes.passes())
             }
             Verification::Bed => {
                 let (check, _) = coupling::fixed_bed(true)?;

@@ -79,6 +79,7 @@ fn water(inertia: bool, self_correction: bool) -> sedem::fluid::FluidSettings {
         inertia,
         warm_start: true,
         self_correction,
+        drag_porosity: sedem::fluid::DragPorosity::Cell,
         medium_resistance: 0.0,
         inflow_pressure: None,
     }
@@ -278,6 +279,34 @@ fn suspensions_settle_at_model_a_speed_with_the_self_correction_at_cells_of_3_d(
             "solid fraction {phi}: v / expected {mean:.4} +- {error:.4} ({samples} configurations, sd {spread:.4})"
         );
         assert!((mean - 1.0).abs() < 0.03, "solid fraction {phi}: v / expected {mean:.4} +- {error:.4}");
+    }
+}
+
+/// `sedem verify hindered` holds Di Felice's suspensions to Richardson–Zaki
+/// v_t eps^4.65 and any other law's to model A's own v_t eps^2 / f(eps)
+/// (docs/model.md), each in the periodic box of 24 d: plain Stokes drag's
+/// four suspensions settle within the table's 10 % of v_t eps^2 there, so
+/// the table says FAIL only when something is wrong. The references
+/// themselves: v_t eps^2 with plain Stokes drag, v_t eps^3 / (10 (1 - eps))
+/// with Carman–Kozeny's where that branch holds, to round-off.
+#[test]
+fn hindered_settling_with_plain_stokes_drag_is_held_to_model_a_s_own_speed() {
+    let v_t = coupling::stokes_speed();
+    for phi in coupling::FRACTIONS {
+        let eps: f64 = 1.0 - phi;
+        let (stokes, _) = coupling::hindered_reference(phi, "stokes");
+        let (felice, _) = coupling::hindered_reference(phi, "di_felice");
+        let (dense, _) = coupling::hindered_reference(phi, "carman_kozeny");
+        assert!((stokes / (v_t * eps * eps) - 1.0).abs() < 1e-14, "phi {phi}: {stokes:e}");
+        assert!((felice / (v_t * eps.powf(4.65)) - 1.0).abs() < 1e-14, "phi {phi}: {felice:e}");
+        if phi >= 0.2 {
+            assert!((dense / (v_t * eps.powi(3) / (10.0 * phi)) - 1.0).abs() < 1e-14, "phi {phi}: {dense:e}");
+        }
+    }
+    let (table, exponent) = coupling::hindered_table("stokes", true).expect("stable");
+    println!("{table}fitted exponent {exponent:.2} (model A: 2)");
+    for check in &table.checks {
+        assert!(check.passes(), "{}: off by {:.3e}", check.quantity, check.relative_error());
     }
 }
 
@@ -842,4 +871,41 @@ fn pressure_carries_the_suspension_next_to_walls() {
     }
     assert!(worst.0 < 1e-2, "the bottom cells' spheres are off phi W by {:.3e}", worst.0);
     assert!(worst.1 < 1e-2, "the spheres above are off phi W by {:.3e}", worst.1);
+}
+
+/// A cake of one cell: a fixed simple cubic bed of 4 layers of touching
+/// spheres (4 d, the height of one cell) on the outflow of
+/// [`fixed_bed_pressure_drop_matches_carman_kozeny`]'s scene, under the same
+/// downward flow, with the drag law seeing each sphere's layer
+/// (`drag_porosity = "layer"`). Its pressure drop, read one cell above it as
+/// the layer diagnostics read it, matches Carman–Kozeny
+/// 180 mu U L (1 - eps)^2 / (eps^3 d^2) at its porosity eps = 1 - pi/6
+/// within 10 %: the three lower layers see their porosity exactly, the top
+/// one's hat (half-width d) half a diameter of clear fluid above it, which
+/// costs it a third of its resistance, 8 % of the cake's; the rest is the
+/// self-correction's residual in a bed (0.5 %) and the grid's viscous
+/// stress (0.4 %, as in the thick bed). Measured 0.917.
+#[test]
+fn a_cake_of_one_cell_takes_the_carman_kozeny_pressure_drop() {
+    let speed = 2.0e-4;
+    let text = edit(&coupling::bed_case(speed), "counts = [12, 12, 24]", "counts = [12, 12, 4]");
+    let text = edit(&text, "drag = \"carman_kozeny\"", "drag = \"carman_kozeny\"\ndrag_porosity = \"layer\"");
+    let mut sim = simulation(&text);
+    sim.advance_to(0.02).expect("stable");
+    let (mu, d) = (0.05, 1.0e-4);
+    let p = sim.particles();
+    let fluid = sim.fluid().expect("coupled");
+    let top = (0..p.len()).map(|k| p.position[k].z + p.radius[k]).fold(0.0f64, f64::max);
+    let area = fluid.grid.cell_volume() / fluid.grid.spacing.z * (fluid.grid.cells[0] * fluid.grid.cells[1]) as f64;
+    let solid: f64 = (0..p.len()).map(|k| 4.0 / 3.0 * std::f64::consts::PI * p.radius[k].powi(3)).sum();
+    let eps = 1.0 - solid / (area * top);
+    let carman_kozeny = 180.0 * mu * speed * top * (1.0 - eps).powi(2) / (eps.powi(3) * d * d);
+    let drop = fluid.mean_pressure_at(top + fluid.grid.spacing.z);
+    println!(
+        "cake of {:.3} cells at porosity {eps:.4}: pressure drop {drop:.4} Pa, Carman-Kozeny {carman_kozeny:.4} Pa, \
+         ratio {:.4}",
+        top / fluid.grid.spacing.z,
+        drop / carman_kozeny
+    );
+    assert!((drop / carman_kozeny - 1.0).abs() < 0.1, "the cake takes {drop:.3} Pa, Carman-Kozeny {carman_kozeny:.3}");
 }

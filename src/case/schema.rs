@@ -87,6 +87,20 @@ impl DragLaw {
     }
 }
 
+/// The porosity the drag law sees (coupled runs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum DragPorosity {
+    /// The cell porosity interpolated at the particle's centre with the
+    /// grid's kernel.
+    #[default]
+    Cell,
+    /// The porosity of the horizontal layer the particle sits in (a hat of
+    /// half-width d along z), with the law's resistance carried over to the
+    /// grid's flow: a cake's or bed's sharp top keeps its resistance.
+    Layer,
+}
+
 /// What a face of the domain box does to particles.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
@@ -192,6 +206,9 @@ pub struct FluidSpec {
     /// velocity (default true).
     #[serde(default = "default_true")]
     pub self_correction: bool,
+    /// The porosity the drag law sees: `cell` (default) or `layer`.
+    #[serde(default)]
+    pub drag_porosity: DragPorosity,
     /// Superficial speed of the fluid entering through `inflow` faces, m/s
     /// (constant-rate filtration).
     pub inflow_velocity: Option<f64>,

@@ -5,7 +5,7 @@
 
 use super::clamps::{Clamp, POROSITY_FLOOR};
 use super::grid::{Grid, Lattice, Stencil};
-use super::self_mobility::{correlation_hole, screening};
+use super::self_mobility::{hard_sphere_structure_factor, screening};
 use super::*;
 use crate::geometry::Vec3;
 use crate::particles::Particles;
@@ -76,6 +76,9 @@ impl Fluid {
             let cell_volume = self.grid.cell_volume();
             self.held_solid.iter_mut().for_each(|s| *s /= cell_volume);
         }
+        if let Some(columns) = &mut self.columns {
+            columns.deposit(&self.grid, p);
+        }
         for f in &mut self.face_porosity {
             f.iter_mut().for_each(|e| *e = 0.0);
         }
@@ -94,24 +97,33 @@ impl Fluid {
     }
 
     /// Drag factor of particle `k` for the coming interval: the case's law
-    /// at the local porosity and slip, against the undisturbed velocity
-    /// (self-induced velocity removed, as screened by the held neighbours
-    /// and by the hole the free ones leave around the particle).
+    /// at the local porosity and slip (with `fluid.drag_porosity = "layer"`
+    /// the porosity of the layer the particle sits in, as a resistance to
+    /// the grid's flow, [`Self::resolution_factor`]), against the
+    /// undisturbed velocity (self-induced velocity removed, as screened by
+    /// the held neighbours and by the hole the free ones leave around the
+    /// particle).
     pub(super) fn drag_factor(&self, p: &Particles, k: usize, s: &Stencils) -> f64 {
-        let eps = sample(&s.cells, &self.porosity);
+        let law = self.settings.drag;
+        let d = 2.0 * p.radius[k];
+        let slip = p.fluid_velocity[k] - p.velocity[k];
+        let layer = self.columns.as_ref().map(|columns| {
+            let (layer, own_share) = columns.porosity(&self.grid, &p.position[k], p.radius[k]);
+            let alone = hard_sphere_structure_factor(1.0 - layer - own_share);
+            (layer + alone * own_share, alone)
+        });
+        let eps = layer.map_or_else(|| sample(&s.cells, &self.porosity), |(eps, _)| eps);
         if eps < POROSITY_FLOOR {
             self.clamps.acted(Clamp::DragPorosity);
         }
         let eps = eps.clamp(POROSITY_FLOOR, 1.0);
-        let law = self.settings.drag;
-        let d = 2.0 * p.radius[k];
-        let slip = p.fluid_velocity[k] - p.velocity[k];
+        let resolution = layer.map_or(1.0, |(_, alone)| self.resolution_factor(p, k, &s.faces, &slip, eps, alone));
         let re = if law.needs_reynolds() {
             self.settings.density * d * eps * slip.norm() / self.settings.viscosity
         } else {
             0.0
         };
-        let mut f = law.factor(eps, re);
+        let mut f = law.factor(eps, re) * resolution;
         let Some(mobility) = &self.self_mobility else { return f };
         let alpha = mobility.alpha_per_diameter(&s.faces, &slip) * d;
         // Held or fixed neighbours screen by their drag, which grows with the
@@ -129,7 +141,7 @@ impl Fluid {
         // (alpha f >= 1) no factor undoes it; the factor stops at 10 f, and
         // the particle settles too fast by S alpha f - 0.9 beyond.
         let denominator = |f: f64| {
-            let screen = screening(sigma * (18.0 * f * held.max(0.0)).sqrt() / d) * correlation_hole(free);
+            let screen = screening(sigma * (18.0 * f * held.max(0.0)).sqrt() / d) * hard_sphere_structure_factor(free);
             (1.0 - screen * alpha * f).max(0.1)
         };
         let mut below = denominator(f);
@@ -140,7 +152,7 @@ impl Fluid {
             // S alpha f / (1 - S alpha f) d ln f / d ln Re (< 0.5 for a lone
             // sphere), converged to round-off in a few passes.
             for _ in 0..50 {
-                let next = law.factor(eps, re / below);
+                let next = law.factor(eps, re / below) * resolution;
                 let settled = (next - f).abs() <= 1e-13 * f;
                 f = next;
                 below = denominator(f);
@@ -150,6 +162,51 @@ impl Fluid {
             }
         }
         f / below
+    }
+
+    /// The grid's share of particle `k`'s resistance at porosity `eps`: the
+    /// law's f(eps) is a resistance to the interstitial flow U / eps of the
+    /// particle's own porosity, whose drag sets the pressure gradient
+    /// through a fluid of porosity eps (model A: dp/L = n F / eps). The
+    /// grid gives the particle the superficial flux over the face porosity
+    /// of its stencil, and divides the drag it spreads by the same, both
+    /// the harmonic mean eps_h of the face porosity over the stencil where
+    /// the flux is uniform. Scaling f by (eps_h / eps)^2 makes the
+    /// particle's resistance to the superficial flow, and its share of the
+    /// pressure drop, those of its own porosity: next to a cake's top,
+    /// where eps_h blends the cake with the suspension, the cake keeps the
+    /// Carman–Kozeny resistance. eps_h leaves out the share `alone` of the
+    /// particle's own deposit, as eps does. One number per particle: the
+    /// components are weighted by the squares of the slip's (equally
+    /// without slip).
+    fn resolution_factor(
+        &self,
+        p: &Particles,
+        k: usize,
+        faces: &[Stencil; 3],
+        slip: &Vec3,
+        eps: f64,
+        alone: f64,
+    ) -> f64 {
+        let norm = slip.norm_squared();
+        let weights = if norm > 0.0 { slip.component_mul(slip) / norm } else { Vec3::repeat(1.0 / 3.0) };
+        let v = volume(p.radius[k]);
+        (0..3)
+            .map(|a| {
+                let lattice = Lattice::Faces(a);
+                let deposit = self.grid.stencil(lattice, &p.position[k]);
+                let inverse: f64 = faces[a]
+                    .iter()
+                    .map(|&(n, w)| {
+                        let own: f64 = deposit.iter().filter(|&&(m, _)| m == n).map(|&(_, d)| d).sum();
+                        let seen = self.face_porosity[a][n as usize]
+                            + alone * v * own / self.grid.node_volume(lattice, n as usize);
+                        w / seen.max(POROSITY_FLOOR)
+                    })
+                    .sum();
+                weights[a] / (inverse * eps).powi(2)
+            })
+            .sum()
     }
 
     /// Fluid velocity, pressure-gradient acceleration and drag factor at

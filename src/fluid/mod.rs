@@ -32,6 +32,7 @@
 
 mod boundaries;
 pub mod clamps;
+mod columns;
 mod coupling;
 pub mod drag;
 pub mod grid;
@@ -40,9 +41,11 @@ mod predictor;
 mod projection;
 mod self_mobility;
 
+pub use crate::case::DragPorosity;
 use crate::geometry::Vec3;
 use crate::particles::Particles;
 use clamps::{ClampCounter, ClampCounts};
+use columns::Columns;
 pub use coupling::{cell_porosity, interval_velocity};
 use coupling::{deposit, is_held, stencils, volume};
 use drag::DragLaw;
@@ -51,6 +54,7 @@ use grid::{FluidFace, Grid, Lattice};
 use linsolve::{CgSolver, SolveFailure, SolveStats, SpdMatrix};
 use predictor::Component;
 pub use self_mobility::SelfMobility;
+pub use self_mobility::hard_sphere_structure_factor;
 use std::time::{Duration, Instant};
 
 /// Settings of the fluid from the case.
@@ -77,6 +81,8 @@ pub struct FluidSettings {
     /// Correct the drag for the particle's own disturbance of the grid
     /// velocity (the self-induced velocity, see [`SelfMobility`]).
     pub self_correction: bool,
+    /// The porosity the drag law sees.
+    pub drag_porosity: DragPorosity,
     /// Resistance R_m of a filter medium on every outflow face, 1/m (zero:
     /// none): the face pressure is mu R_m q above the outlet's for an
     /// outward superficial velocity q (Darcy), so the medium's pressure drop
@@ -127,6 +133,9 @@ pub struct Fluid {
     /// Porosity per cell.
     pub porosity: Vec<f64>,
     previous_porosity: Vec<f64>,
+    /// The spheres' volumes in thin slabs per column of cells, for the
+    /// porosity that the drag law sees (`fluid.drag_porosity = "layer"`).
+    columns: Option<Columns>,
     face_porosity: [Vec<f64>; 3],
     previous_face_porosity: [Vec<f64>; 3],
     /// Particle response B per face node for the coming step, kg.
@@ -145,7 +154,7 @@ pub struct Fluid {
     /// Pressure gradient on the face nodes whose normal velocity is imposed
     /// (walls, inflow faces), Pa/m, from their own momentum balance (zero
     /// on the other nodes; see [`Fluid::hold_boundary_nodes`]).
-    held_gradient: [Vec<f64>; 3],
+    boundary_gradient: [Vec<f64>; 3],
     /// Force per unit volume on fluid and particles alike that balances
     /// the suspension's weight along periodic axes, N/m^3.
     pub body_force: Vec3,
@@ -207,6 +216,8 @@ impl Fluid {
             pressure: vec![0.0; cells],
             porosity: vec![1.0; cells],
             previous_porosity: vec![1.0; cells],
+            columns: (settings.drag_porosity == DragPorosity::Layer)
+                .then(|| Columns::new(&grid, particles.radius.iter().copied().fold(f64::INFINITY, f64::min))),
             face_porosity: nodes.map(|n| vec![1.0; n]),
             previous_face_porosity: nodes.map(|n| vec![1.0; n]),
             response: nodes.map(|n| vec![0.0; n]),
@@ -214,7 +225,7 @@ impl Fluid {
             held_momentum: nodes.map(|n| vec![0.0; n]),
             advance: nodes.map(|n| vec![0.0; n]),
             pressure_share: nodes.map(|n| vec![0.0; n]),
-            held_gradient: nodes.map(|n| vec![0.0; n]),
+            boundary_gradient: nodes.map(|n| vec![0.0; n]),
             body_force,
             held_solid: if self_mobility.is_some() { vec![0.0; cells] } else { Vec::new() },
             self_mobility,
@@ -303,6 +314,8 @@ impl Fluid {
 
         // Momentum the particles took (spread back), and their response.
         let mut taken: [Vec<f64>; 3] = self.velocity.clone().map(|v| vec![0.0; v.len()]);
+        // The part of it that held particles took.
+        let mut held_taken = taken.clone();
         for field in self
             .response
             .iter_mut()
@@ -336,6 +349,7 @@ impl Fluid {
                 deposit(&s.faces[a], &mut taken[a], p.drag_impulse[k][a]);
                 deposit(&s.faces[a], &mut self.response[a], response);
                 if is_held {
+                    deposit(&s.faces[a], &mut held_taken[a], p.drag_impulse[k][a]);
                     deposit(&s.faces[a], &mut self.held_response[a], response);
                     deposit(&s.faces[a], &mut self.held_momentum[a], response * mean_velocity[a]);
                 }
@@ -350,7 +364,7 @@ impl Fluid {
         let gradient_before = self.unknown_gradients();
         self.project(par)?;
         let gradient_after = self.unknown_gradients();
-        self.hold_boundary_nodes(&taken);
+        self.hold_boundary_nodes(&taken, &held_taken);
         let t_pressure = clock.elapsed() - t_porosity - t_drag - t_momentum;
         for a in 0..3 {
             for (n, adv) in self.advance[a].iter_mut().enumerate() {
@@ -457,6 +471,7 @@ mod tests {
             inertia: false,
             warm_start: true,
             self_correction: false,
+            drag_porosity: DragPorosity::Cell,
             medium_resistance: 0.0,
             inflow_pressure: None,
         };

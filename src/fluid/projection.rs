@@ -76,21 +76,27 @@ impl Fluid {
     /// feel it, Pa/m: [`Self::pressure_gradient`], and on the nodes whose
     /// velocity is imposed the gradient that holds it ([`Self::hold_boundary_nodes`]).
     pub(super) fn particle_gradient(&self, b: usize, n: usize) -> f64 {
-        if self.projected(b, n) { self.pressure_gradient(b, n) } else { self.held_gradient[b][n] }
+        if self.projected(b, n) { self.pressure_gradient(b, n) } else { self.boundary_gradient[b][n] }
     }
 
     /// The pressure gradient on the face nodes whose normal velocity is
     /// imposed (walls and inflow faces) after a step in which the particles
-    /// took `taken` (N s) from the fluid at each node. The projection needs
-    /// none there, but the particles within a cell of such a face have part
-    /// of their stencil on it: with the velocity held, eps V grad p balances
-    /// the force on the node's fluid, the drag spread onto it and the
-    /// viscous force of the node a cell inside (the wall-normal momentum
-    /// equation, the compatible Neumann condition of a projection method;
-    /// Gresho & Sani 1987; Johnston & Liu 2002). A sphere next to a wall
-    /// then keeps the pressure support of its whole stencil, and the wall
-    /// takes what the spheres' share of the node (1 - eps of it) receives.
-    pub(super) fn hold_boundary_nodes(&mut self, taken: &[Vec<f64>; 3]) {
+    /// took `taken` (N s) from the fluid at each node, `held_taken` of it
+    /// the held ones. The projection needs none there, but the particles
+    /// within a cell of such a face have part of their stencil on it: with
+    /// the velocity held, eps V grad p balances the force on the node's
+    /// fluid, the drag spread onto it and the viscous force of the node a
+    /// cell inside (the wall-normal momentum equation, the compatible
+    /// Neumann condition of a projection method; Gresho & Sani 1987;
+    /// Johnston & Liu 2002). A sphere next to a wall then keeps the
+    /// pressure support of its whole stencil, and the wall supplies what the
+    /// spheres' share of the node (1 - eps of it) receives
+    /// (`boundary_impulse`). The drag is the
+    /// free particles': a held particle rests on its contacts, and its drag
+    /// on a node that cannot move, handed back to it as pressure a step
+    /// later, would ring a consolidating bed (where the drag, not the
+    /// contacts, sets its motion, the loop gains phi / eps a step).
+    pub(super) fn hold_boundary_nodes(&mut self, taken: &[Vec<f64>; 3], held_taken: &[Vec<f64>; 3]) {
         let dt = self.settings.time_step;
         for b in 0..3 {
             let lattice = Lattice::Faces(b);
@@ -103,9 +109,16 @@ impl Fluid {
                 }
                 let Some(side) = self.grid.boundary_side(lattice, n) else { continue };
                 let inner = if side == 0 { n + stride } else { n - stride };
-                let force = viscous * (self.velocity[b][inner] - self.velocity[b][n]) - taken[b][n] / dt;
-                let held = self.face_porosity[b][n].max(1e-3) * self.grid.node_volume(lattice, n);
-                self.held_gradient[b][n] = force / held;
+                let u = self.velocity[b][n];
+                let drag = -(taken[b][n] - held_taken[b][n]) / dt;
+                let force = viscous * (self.velocity[b][inner] - u) + drag;
+                let volume = self.grid.node_volume(lattice, n);
+                let eps = self.face_porosity[b][n];
+                let gradient = force / (self.clamps.floor_porosity(eps, Clamp::FacePorosity) * volume);
+                self.boundary_gradient[b][n] = gradient;
+                // The spheres at the node feel -V_p grad p over the coming
+                // interval, which the wall supplies.
+                self.boundary_impulse[b] += dt * (1.0 - eps) * volume * gradient;
             }
         }
     }

@@ -58,6 +58,7 @@ impl SelfMobility {
             inertia: false,
             warm_start: true,
             self_correction: false,
+            drag_porosity: DragPorosity::Cell,
             medium_resistance: 0.0,
             inflow_pressure: None,
         };
@@ -156,16 +157,19 @@ pub(super) fn screening(x: f64) -> f64 {
     1.0 / (1.0 + std::f64::consts::PI.sqrt() * x + 2.0 * x * x)
 }
 
-/// What is left of a free particle's self-mobility beside its free
-/// neighbours at solid fraction `phi`: the fraction S(0) of its force that
-/// the coarse grid sees once the hole the neighbours leave around it is
-/// counted (their absence there is a deficit of force that moves with the
-/// particle). S(0) is the hard-sphere structure factor at zero wavenumber,
-/// Percus-Yevick's (1 - phi)^4 / (1 + 2 phi)^2, 1 - 8 phi + O(phi^2): exact
-/// when the grid's Green's function is flat over the hole (cells much wider
-/// than the particles).
-pub(super) fn correlation_hole(phi: f64) -> f64 {
-    let phi = phi.clamp(0.0, 0.64);
+/// Hard-sphere structure factor at zero wavenumber at solid fraction
+/// `phi`, Percus–Yevick's (1 - phi)^4 / (1 + 2 phi)^2 (Percus & Yevick
+/// 1958, solved by Wertheim 1963 and Thiele 1963); it has the exact
+/// low-density terms 1 - 8 phi + 34 phi^2 of the second and third virial
+/// coefficients. It is the share of a sphere's own volume, and of its
+/// force, that its neighbours do not make up for at the scale of a cell or
+/// a box: the hole they leave around it (a deficit that moves with it) is
+/// all of it but S(0). So it is what is left of a free particle's
+/// self-mobility beside free neighbours (exact when the grid's Green's
+/// function is flat over the hole, cells much wider than the particles),
+/// of its periodic images, and of its own volume in the porosity it sees.
+pub fn hard_sphere_structure_factor(phi: f64) -> f64 {
+    let phi = phi.clamp(0.0, 1.0);
     (1.0 - phi).powi(4) / (1.0 + 2.0 * phi).powi(2)
 }
 

@@ -101,6 +101,7 @@ pub(crate) fn coupled_fluid(
         inertia: spec.inertia,
         warm_start: true,
         self_correction: spec.self_correction,
+        drag_porosity: spec.drag_porosity,
         medium_resistance: case.file.filter.as_ref().map_or(0.0, |f| f.resistance),
         inflow_pressure: spec.inflow_pressure,
     };

@@ -1,10 +1,12 @@
 //! Verification of the coupled model against published answers:
 //! `sedem verify stokes` (one particle against Stokes' law, over cell
-//! sizes), `sedem verify hindered` (suspensions against Richardson–Zaki) and
+//! sizes), `sedem verify hindered` (suspensions against Richardson–Zaki,
+//! and with plain Stokes drag against the model's own eps^2) and
 //! `sedem verify bed` (a fixed bed against Carman–Kozeny).
 
 use super::{Check, Table};
 use crate::case::{Case, DragLaw};
+use crate::fluid::hard_sphere_structure_factor;
 use crate::simulation::{Blowup, RunOptions, Simulation};
 use std::f64::consts::PI;
 use std::time::{Duration, Instant};
@@ -192,6 +194,26 @@ output_interval = 0.01
     )
 }
 
+/// What a suspension at solid fraction `phi` with the drag law named `drag`
+/// is held to, m/s, and its name. Di Felice's law is built to settle as
+/// Richardson–Zaki's v_t eps^4.65, so it is held to that. Any other law is
+/// held to the model's own prediction: a homogeneous suspension settling at
+/// zero volume flux has slip v / eps and feels an effective weight
+/// eps (rho_s - rho) g V_p (model A), so v = v_t eps^2 / f(eps), v_t eps^2
+/// with plain Stokes drag.
+pub fn hindered_reference(phi: f64, drag: &str) -> (f64, &'static str) {
+    let eps = 1.0 - phi;
+    let law = [DragLaw::Stokes, DragLaw::DiFelice, DragLaw::CarmanKozeny]
+        .into_iter()
+        .find(|law| law.name() == drag)
+        .expect("the scenes use the name of a drag law");
+    if law == DragLaw::DiFelice {
+        (stokes_speed() * eps.powf(RICHARDSON_ZAKI_EXPONENT), "Richardson-Zaki v_t eps^4.65")
+    } else {
+        (stokes_speed() * eps * eps / law.factor(eps, 0.0), "model A's v_t eps^2 / f(eps)")
+    }
+}
+
 /// Mean settling speed of a suspension relative to zero volume flux (the
 /// frame of a batch settling test), m/s, in a periodic box of `box_volume` m^3.
 fn batch_speed(sim: &Simulation, box_volume: f64) -> f64 {
@@ -201,14 +223,6 @@ fn batch_speed(sim: &Simulation, box_volume: f64) -> f64 {
     let flux = (solid + fluid.momentum().z / fluid.settings.density) / box_volume;
     let mean = (0..p.len()).map(|k| p.velocity[k].z).sum::<f64>() / p.len() as f64;
     flux - mean
-}
-
-/// Hard-sphere structure factor at zero wavenumber, Percus–Yevick's
-/// (1 - phi)^4 / (1 + 2 phi)^2 (Percus & Yevick 1958, solved by Wertheim
-/// 1963 and Thiele 1963); it has the exact low-density terms
-/// 1 - 8 phi + 34 phi^2 of the second and third virial coefficients.
-pub fn hard_sphere_structure_factor(phi: f64) -> f64 {
-    (1.0 - phi).powi(4) / (1.0 + 2.0 * phi).powi(2)
 }
 
 /// What a periodic cube of side L keeps of a random suspension's settling
@@ -221,11 +235,10 @@ pub fn periodic_box_factor(a_over_l: f64, drag_factor: f64, phi: f64) -> f64 {
     1.0 - 2.8373 * a_over_l * drag_factor * hard_sphere_structure_factor(phi)
 }
 
-/// Mean settling speed of a suspension relative to zero volume flux,
-/// averaged over 0.1..0.25 s, and Richardson–Zaki's v_t eps^4.65 in the
-/// periodic box of 24 d as the expected value: times
-/// [`periodic_box_factor`] with the drag factor f = eps^2 / eps^4.65 that
-/// makes model A settle at Richardson–Zaki's speed.
+/// frame of a batch settling test), averaged over 0.1..0.25 s, and
+/// [`hindered_reference`] in the periodic box of 24 d as the expected
+/// value: times [`periodic_box_factor`] with the drag factor
+/// f = v_t eps^2 / reference at which model A settles at the reference.
 pub fn hindered(phi: f64, drag: &str, parallel: bool) -> Result<SettlingRun, Blowup> {
     let start = Instant::now();
     let mut sim = simulation(&suspension_case(phi, drag), parallel);
@@ -238,8 +251,9 @@ pub fn hindered(phi: f64, drag: &str, parallel: bool) -> Result<SettlingRun, Blo
         sum += batch_speed(&sim, box_volume);
     }
     let eps = 1.0 - phi;
-    let rz = stokes_speed() * eps.powf(RICHARDSON_ZAKI_EXPONENT);
-    let expected = rz * periodic_box_factor(0.5 / SUSPENSION_BOX, eps.powf(2.0 - RICHARDSON_ZAKI_EXPONENT), phi);
+    let (unbounded, _) = hindered_reference(phi, drag);
+    let drag_factor = stokes_speed() * eps * eps / unbounded;
+    let expected = unbounded * periodic_box_factor(0.5 / SUSPENSION_BOX, drag_factor, phi);
     Ok(SettlingRun { speed: sum / SAMPLES as f64, expected, wall: start.elapsed() })
 }
 
@@ -278,22 +292,29 @@ pub fn settling_exponent(points: &[(f64, f64)]) -> f64 {
 
 /// Solid fractions of the hindered-settling check.
 pub const FRACTIONS: [f64; 4] = [0.05, 0.1, 0.2, 0.3];
-/// Tolerance of the hindered settling speeds against Richardson–Zaki.
+/// Tolerance of the hindered settling speeds against their reference
+/// ([`hindered_reference`]).
 pub const HINDERED_TOLERANCE: f64 = 0.1;
 /// Richardson–Zaki's exponent n of v / v_t = eps^n for Re_p < 0.2.
 pub const RICHARDSON_ZAKI_EXPONENT: f64 = 4.65;
 
 /// `sedem verify hindered`: the four suspensions with `drag` against
-/// Richardson–Zaki in their periodic box (10 %), and the fitted exponent.
+/// [`hindered_reference`] in their periodic box (10 %), and the exponent
+/// fitted to their speeds with the box's retardation taken out.
 pub fn hindered_table(drag: &str, parallel: bool) -> Result<(Table, f64), Blowup> {
+    let (_, reference) = hindered_reference(0.0, drag);
     let mut table = Table {
-        title: format!("Hindered settling, {drag} drag, against Richardson-Zaki v_t eps^4.65 in the periodic box"),
+        title: format!("Hindered settling, {drag} drag, against {reference} in the periodic box"),
         checks: Vec::new(),
     };
     let mut points = Vec::new();
     for phi in FRACTIONS {
         let run = hindered(phi, drag, parallel)?;
-        points.push((1.0 - phi, run.speed / stokes_speed()));
+        let eps = 1.0 - phi;
+        // The box factor at the drag factor the measured speed implies.
+        let drag_factor = stokes_speed() * eps * eps / run.speed;
+        let unbounded = run.speed / periodic_box_factor(0.5 / SUSPENSION_BOX, drag_factor, phi);
+        points.push((eps, unbounded / stokes_speed()));
         table.checks.push(Check {
             quantity: format!("v, solid fraction {phi} ({:.0} s)", run.wall.as_secs_f64()),
             analytic: run.expected,

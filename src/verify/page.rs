@@ -218,7 +218,7 @@ impl Group {
                     })
                     .collect();
                 rows.push(entry(
-                    "fitted exponent n of v / v_t = ε^n".into(),
+                    "fitted exponent n of v / v_t = ε^n, the box's retardation taken out".into(),
                     format!("Richardson–Zaki (1954): n = {RICHARDSON_ZAKI_EXPONENT} for Re_p < 0.2"),
                     None,
                 ));
