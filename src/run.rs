@@ -1,5 +1,6 @@
-//! The `sedem run` driver: steps a case to its end, writing outputs at
-//! every output interval and a summary at the end, also when a run fails.
+//! The `sedem run` driver: steps a case to its end, writing outputs at the
+//! first step at or past every output time (the outputs never shorten a
+//! step) and a summary at the end, also when a run fails.
 
 use crate::case::{Case, CaseError};
 use crate::diagnostics::{self, Snapshot};
@@ -128,6 +129,7 @@ pub fn run(case: &Case, settings: &RunSettings) -> Result<RunReport, RunError> {
         layer.record(&sim)?;
     }
     let initial_energy = last.mechanical();
+    let mut recorded = sim.time();
 
     let interval = case.file.run.output_interval;
     let end = case.file.run.end_time;
@@ -141,7 +143,8 @@ pub fn run(case: &Case, settings: &RunSettings) -> Result<RunReport, RunError> {
             break;
         }
         let target = (k as f64 * interval).min(end);
-        if let Err(blowup) = sim.advance_to(target) {
+        if let Err(blowup) = sim.advance_past(target, end) {
+            sim.synchronise();
             last = diagnostics::measure(&sim);
             outcome = Outcome::Failed(blowup.to_string());
             progress.finish();
@@ -151,15 +154,25 @@ pub fn run(case: &Case, settings: &RunSettings) -> Result<RunReport, RunError> {
             warn_of_clamps(&sim);
             return Err(RunError::Blowup(blowup));
         }
-        let t0 = Instant::now();
-        last = diagnostics::measure(&sim);
-        series.record(&sim, &last)?;
-        if let Some(layer) = &mut layer {
-            layer.record(&sim)?;
+        // A step that passed several output times is recorded once, at
+        // the time it reached.
+        if sim.time() > recorded {
+            let t0 = Instant::now();
+            let measured = sim.with_synchronised(|sim| -> Result<_, OutputError> {
+                let measured = diagnostics::measure(sim);
+                series.record(sim, &measured)?;
+                if let Some(layer) = &mut layer {
+                    layer.record(sim)?;
+                }
+                Ok(measured)
+            })?;
+            last = measured;
+            recorded = sim.time();
+            sim.book_output_time(t0.elapsed());
         }
-        sim.book_output_time(t0.elapsed());
         progress.update(k, &sim, started.elapsed());
     }
+    sim.synchronise();
     progress.finish();
     let wall = started.elapsed();
     let layer = layer.map(LayerOutput::close).transpose()?.flatten();

@@ -131,6 +131,7 @@ coupling = true
 cell_size = {cell:e}
 drag = "di_felice"
 inertia = {inertia}
+time_step = 0.002
 [[material]]
 name = "glass"
 density = 2500.0
@@ -471,7 +472,7 @@ fn lifted_bed(dt: f64, resistance: f64) -> String {
         &format!("origin = [{half:e}, {half:e}, {half:e}]"),
         &format!("origin = [{half:e}, {half:e}, {lifted:e}]"),
     );
-    let text = edit(&text, "inflow_velocity", &format!("time_step = {dt:e}\ninflow_velocity"));
+    let text = edit(&text, "time_step = 1.0e-3", &format!("time_step = {dt:e}"));
     format!("{text}[filter]\nresistance = {resistance:e}\n")
 }
 
@@ -661,7 +662,8 @@ fn run_for_clamps(name: &str, text: &str) -> (serde_json::Value, String) {
 /// medium of 1e7 /m, ten fluid steps of 1e-4 s, at the inflow rate or
 /// pressure `inflow` (its `[fluid]` line).
 fn clamp_bed(inflow: &str) -> String {
-    let text = edit(&coupling::bed_case(2.0e-4), "inflow_velocity = 2e-4", &format!("time_step = 1.0e-4\n{inflow}"));
+    let text = edit(&coupling::bed_case(2.0e-4), "inflow_velocity = 2e-4", inflow);
+    let text = edit(&text, "time_step = 1.0e-3", "time_step = 1.0e-4");
     format!("{}[filter]\nresistance = 1.0e7\n", edit(&text, "end_time = 0.02", "end_time = 1.0e-3"))
 }
 

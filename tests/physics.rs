@@ -41,9 +41,11 @@ fn column_matches_exact_equilibrium_and_landing_times() {
     assert_on_verification_page(Group::Column, &run.table.checks);
 }
 
-/// mu = 0: at 200 steps per collision the first apex equals the release
-/// height and every apex of 50 bounces the first within 1e-6 (velocity
-/// Verlet is symplectic; between contacts the flight is exact).
+/// mu = 0: at 500 steps per collision the first apex equals the release
+/// height and every apex of 50 bounces the first within 1e-6, from the
+/// worst of eight release heights (velocity Verlet is symplectic; between
+/// contacts the flight is exact; where in a step each contact begins sets
+/// the error, and the heights sample it).
 /// `docs/verification.md` shows these numbers, and those of the default 40
 /// steps per collision, reported.
 #[test]
@@ -182,7 +184,8 @@ fn damped_impact_meets_the_requested_restitution_at_any_speed() {
 /// overlap exceeds 1 % of the smaller diameter. The modulus is softened to
 /// 1e5 Pa (a longer step, as in LAMMPS benchmarks; overlaps stay ~0.1 % d)
 /// and restitution 0.1 lets the frictionless bed, which settles in small
-/// avalanches, come to rest (`rest_tolerance`) within the test's 3 s.
+/// avalanches, come to rest (`rest_tolerance`) within the test's 4 s
+/// (measured from 3.24 s; when depends on the avalanches).
 #[test]
 fn settled_polydisperse_bed_carries_its_weight() {
     let text = water_box_periodic_in_xy(2.5e-3)
@@ -201,11 +204,11 @@ region_max = [2.5e-3, 2.5e-3, 0.5e-3]
 count = 1000
 seed = 3
 [run]
-end_time = 3.0
+end_time = 4.0
 output_interval = 0.01
 "#;
     let mut sim = simulation(&text);
-    sim.advance_to(3.0).unwrap();
+    sim.advance_to(4.0).unwrap();
     let rest = sim.at_rest_since().expect("the bed comes to rest");
     let snap = diagnostics::measure(&sim);
     let floor = snap.wall_force("z_min");

@@ -15,6 +15,7 @@ mod friction;
 mod hard_cases;
 mod history;
 mod layer;
+mod outputs;
 mod physics;
 mod verification_page;
 mod wall_material;

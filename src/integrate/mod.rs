@@ -283,6 +283,18 @@ impl Integrator {
         self.owed_kick = 0.5 * dt;
     }
 
+    /// The closing half kick owed, s (0 when the velocities are
+    /// synchronised).
+    pub fn owed_kick(&self) -> f64 {
+        self.owed_kick
+    }
+
+    /// Owes the velocities a closing kick of `half` s again (what
+    /// [`Integrator::owed_kick`] returned before a settle that is taken back).
+    pub fn owe_kick(&mut self, half: f64) {
+        self.owed_kick = half;
+    }
+
     /// Gives the velocities the kick they are owed, if any: they are then
     /// synchronised with the positions.
     pub fn settle_kick(&mut self, p: &mut Particles, parallel: bool) {

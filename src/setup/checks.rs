@@ -83,14 +83,26 @@ pub(crate) fn step_policy(
         }
         TimeStepSpec::Named(_) => {
             let steps = case.file.run.steps_per_collision;
-            let max_step = case.file.run.output_interval;
+            let max_step = longest_step(case.file.run.end_time);
             let dt = (figures.collision_time / steps).min(max_step);
             let reason = format!(
                 "auto: collision time {:.3e} s / {steps} steps while contacts are active or imminent; \
-                 free flight (exact) up to {max_step:.3e} s when no gap can close",
+                 free flight (exact) up to {max_step:.3e} s (the power of two of seconds that covers the run) \
+                 when no gap can close",
                 figures.collision_time
             );
             Ok((StepPolicy::Auto { steps_per_collision: steps, max_step }, dt, reason))
         }
     }
+}
+
+/// The longest automatic step, s: the smallest power of two of seconds not
+/// shorter than the run (`end_time`, s). The steps are this halved: a
+/// dyadic grid fixed by the run's length alone, never by its outputs.
+pub fn longest_step(end_time: f64) -> f64 {
+    let mut step = 2f64.powi(end_time.log2().ceil() as i32);
+    while step < end_time {
+        step *= 2.0;
+    }
+    step
 }

@@ -86,8 +86,8 @@ pub(crate) fn coupled_fluid(
             ));
         }
         TimeStepSpec::Fixed(dt) => (dt, format!("fixed by the case (limit {:.3e} s: {})", limit.0, limit.1)),
-        TimeStepSpec::Named(_) if limit.0 > case.file.run.output_interval => {
-            (case.file.run.output_interval, format!("auto: the output interval (limit {:.3e} s: {})", limit.0, limit.1))
+        TimeStepSpec::Named(_) if limit.0 > case.file.run.end_time => {
+            (case.file.run.end_time, format!("auto: the run's length (limit {:.3e} s: {})", limit.0, limit.1))
         }
         TimeStepSpec::Named(_) => (limit.0, format!("auto: {}", limit.1)),
     };

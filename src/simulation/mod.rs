@@ -278,6 +278,60 @@ impl Simulation {
         }
     }
 
+    /// Steps until simulated time is at or past `target` (s) without
+    /// shortening a step for it: the steps land only on what the physics
+    /// asks for (fluid exchanges, feed insertions) and on `end` (s), where
+    /// the run stops. So where a run looks at its state never changes its
+    /// trajectory. Between those events the closing half kick stays owed:
+    /// read the state through [`Self::with_synchronised`].
+    pub fn advance_past(&mut self, target: f64, end: f64) -> Result<(), Blowup> {
+        while !reached(self.time, target) && self.rest.since.is_none() {
+            let until = self.next_event(end);
+            let fixed = matches!(self.step_control.policy, StepPolicy::Fixed(_)) && self.fluid.is_none();
+            while !reached(self.time, until) && !reached(self.time, target) && self.rest.since.is_none() {
+                self.step_owing_kick(if fixed { f64::INFINITY } else { until - self.time })?;
+                if !fixed && (until - self.time).abs() <= 1e-12 * until {
+                    self.time = until;
+                }
+            }
+            if reached(self.time, until) {
+                self.integrator.settle_kick(&mut self.particles, self.parallel);
+                self.feed_particles();
+                self.exchange_with_fluid()?;
+            }
+        }
+        if self.rest.since.is_some() {
+            self.integrator.settle_kick(&mut self.particles, self.parallel);
+            self.time = self.time.max(target.min(end));
+        }
+        Ok(())
+    }
+
+    /// Calls `look` on the state with the velocities given the closing kick
+    /// they are owed (synchronised with the positions), then takes the kick
+    /// back out, bit for bit: an output that looks at the state leaves the
+    /// run as it was.
+    pub fn with_synchronised<R>(&mut self, look: impl FnOnce(&Simulation) -> R) -> R {
+        let owed = self.integrator.owed_kick();
+        if owed == 0.0 {
+            return look(self);
+        }
+        let velocity = self.particles.velocity.clone();
+        let spin = self.particles.angular_velocity.clone();
+        self.integrator.settle_kick(&mut self.particles, self.parallel);
+        let seen = look(self);
+        self.particles.velocity = velocity;
+        self.particles.angular_velocity = spin;
+        self.integrator.owe_kick(owed);
+        seen
+    }
+
+    /// Gives the velocities the closing kick they are owed (the end of a
+    /// run, or before changing the state by hand).
+    pub fn synchronise(&mut self) {
+        self.integrator.settle_kick(&mut self.particles, self.parallel);
+    }
+
     /// The time (s) the particles step to next: `target`, or an earlier
     /// fluid exchange or feed insertion.
     fn next_event(&self, target: f64) -> f64 {

@@ -53,11 +53,12 @@ pub const BOUNCES: usize = 50;
 /// the first apex (and on the first apex against the release height).
 pub const BOUNCE_TOLERANCE: f64 = 1e-6;
 /// Steps per collision for the bounce check: velocity Verlet's energy error
-/// per Hertz impact falls steeply with the step (10 bounces: 4e-5 at 40
-/// steps, 5e-6 at 80, 1e-7 at 160, 1e-9 at 320), and 1e-6 over 50 bounces
-/// needs about 200 (the apex of 50 farthest from the first: 6.8e-5 at the
-/// default 40, 2.2e-7 at 200).
-pub const BOUNCE_STEPS_PER_COLLISION: f64 = 200.0;
+/// per Hertz impact falls steeply with the step and depends on where in a
+/// step the contact begins. The bounces repeat, so that error adds up over
+/// 50 of them: the farthest apex of the worst release height of
+/// [`BOUNCE_LIFTS`] is off by 2.5e-4 at the default 40, 5.6e-6 at 200 and
+/// 1.1e-7 at 500, which 1e-6 needs.
+pub const BOUNCE_STEPS_PER_COLLISION: f64 = 500.0;
 
 /// Steps per collision of the automatic step when a case does not say
 /// (`[run] steps_per_collision`): the bounce's reported setting.
@@ -213,13 +214,15 @@ impl Bounce {
     }
 }
 
-/// The inviscid bounce: one paper particle released 0.05 mm above the
-/// floor with mu = 0, run for `bounces` bounces at `steps_per_collision`
-/// (None: the case's default). Apexes are exact: between contacts the
-/// flight is integrated exactly, so z + v_z^2 / 2g right after separation
-/// is the apex.
-pub fn bounce(bounces: usize, steps_per_collision: Option<f64>) -> Result<Bounce, VerifyError> {
+/// The inviscid bounce: one paper particle released `lift` (m) above 0.05
+/// mm over the floor with mu = 0, run for `bounces` bounces at
+/// `steps_per_collision` (None: the case's default). Apexes are exact:
+/// between contacts the flight is integrated exactly, so z + v_z^2 / 2g
+/// right after separation is the apex.
+pub fn bounce(bounces: usize, steps_per_collision: Option<f64>, lift: f64) -> Result<Bounce, VerifyError> {
     let mut case_text = COLUMN_CASE.to_string();
+    let base = "base = [5.0e-4, 5.0e-4, 1.0e-4]";
+    case_text = edit(&case_text, base, &format!("base = [5.0e-4, 5.0e-4, {:e}]", 1.0e-4 + lift));
     if let Some(steps) = steps_per_collision {
         let auto = "time_step = \"auto\"";
         case_text = edit(&case_text, auto, &format!("{auto}\nsteps_per_collision = {steps}"));
@@ -272,12 +275,33 @@ pub fn bounce_checks(run: &Bounce, tolerance: Option<f64>) -> [Check; 2] {
     ]
 }
 
+/// Release heights of the bounce, above 0.05 mm: each bounce repeats the
+/// one before, so where in a step the contact begins (which sets the
+/// step's energy error) is the same every bounce and the errors add up;
+/// 0.2 um shifts the landing by ~6 us, thousands of contact steps, so the
+/// heights sample that phase.
+const BOUNCE_LIFTS: [f64; 8] = [0.0, 2e-7, 4e-7, 6e-7, 8e-7, 1e-6, 1.2e-6, 1.4e-6];
+
+/// [`bounce`] from each of [`BOUNCE_LIFTS`]: the run whose farthest apex
+/// lies farthest from its first.
+pub fn worst_bounce(bounces: usize, steps_per_collision: Option<f64>) -> Result<Bounce, VerifyError> {
+    let mut worst: Option<Bounce> = None;
+    for lift in BOUNCE_LIFTS {
+        let run = bounce(bounces, steps_per_collision, lift)?;
+        let off = |b: &Bounce| (b.largest_drift().1 - 1.0).abs().max((b.apexes[0] / b.release - 1.0).abs());
+        if worst.as_ref().is_none_or(|w| off(&run) > off(w)) {
+            worst = Some(run);
+        }
+    }
+    Ok(worst.expect("at least one release height"))
+}
+
 /// `sedem verify column`'s bounce table: `bounces` bounces at
 /// [`BOUNCE_STEPS_PER_COLLISION`], checked within [`BOUNCE_TOLERANCE`], and
 /// at the default automatic step, reported.
 pub fn bounce_table(bounces: usize) -> Result<Table, VerifyError> {
-    let fine = bounce(bounces, Some(BOUNCE_STEPS_PER_COLLISION))?;
-    let default = bounce(bounces, None)?;
+    let fine = worst_bounce(bounces, Some(BOUNCE_STEPS_PER_COLLISION))?;
+    let default = worst_bounce(bounces, None)?;
     let mut checks = bounce_checks(&fine, Some(BOUNCE_TOLERANCE)).to_vec();
     checks.extend(bounce_checks(&default, None));
     Ok(Table {

@@ -64,6 +64,7 @@ density = {FLUID_DENSITY:e}
 coupling = true
 cell_size = {cell:e}
 self_correction = {self_correction}
+time_step = 0.02
 [[material]]
 name = "glass"
 density = {SOLID_DENSITY:e}
@@ -173,6 +174,7 @@ density = {FLUID_DENSITY:e}
 coupling = true
 cell_size = {cell:e}
 drag = "{drag}"
+time_step = 0.01
 [[material]]
 name = "glass"
 density = {SOLID_DENSITY:e}
@@ -334,10 +336,12 @@ pub fn bed_case(speed: f64) -> String {
 }
 
 /// The fixed bed of [`bed_case`] in a fluid of `viscosity` (Pa s) with the
-/// drag law `drag`.
+/// drag law `drag`, at a fluid step of 1 ms, or the automatic one where
+/// the inflow's quarter-cell Courant limit is shorter.
 pub fn bed_case_with(speed: f64, viscosity: f64, drag: &str) -> String {
     let spacing = D * (1.0 + 1e-9);
     let (side, height) = (12.0 * spacing, 36.0 * D);
+    let fluid_step = if 0.25 * 4.0 * D / speed > 1.0e-3 { "time_step = 1.0e-3" } else { "time_step = \"auto\"" };
     format!(
         r#"
 [domain]
@@ -357,6 +361,7 @@ coupling = true
 cell_size = {cell:e}
 drag = "{drag}"
 inflow_velocity = {speed:e}
+{fluid_step}
 [fluid.boundaries]
 z_min = "outflow"
 z_max = "inflow"

@@ -174,9 +174,9 @@ impl Group {
                     [(BOUNCE_STEPS_PER_COLLISION, Some(BOUNCE_TOLERANCE)), (DEFAULT_STEPS_PER_COLLISION, None)]
                 {
                     let setting = if tolerance.is_some() {
-                        format!("{steps} steps per collision")
+                        format!("{steps} steps per collision, the worst of 8 release heights")
                     } else {
-                        format!("{steps} steps per collision (the default)")
+                        format!("{steps} steps per collision (the default), the worst of 8 release heights")
                     };
                     rows.push(entry(
                         format!("inviscid bounce, {setting}: first apex / release height"),
