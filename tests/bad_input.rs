@@ -199,6 +199,16 @@ fn unknown_material_is_refused_with_key_and_fix() {
     assert_run_refused("unknown_material", &text, &["particles[0].material", "glass"]);
 }
 
+/// An end time beyond what the automatic step's dyadic grid can span.
+#[test]
+fn an_end_time_out_of_range_is_refused_with_key_and_fix() {
+    for end in ["1.0e-310", "1.0e300"] {
+        let text = edit("end_time = 0.002", &format!("end_time = {end}"))
+            .replace("output_interval = 1.0e-3", &format!("output_interval = {end}"));
+        assert_run_refused(&format!("end_time_{end}"), &text, &["run.end_time", "1e-9 s and 1e9 s"]);
+    }
+}
+
 #[test]
 fn output_interval_above_end_time_is_refused_with_key_and_fix() {
     let text = edit("output_interval = 1.0e-3", "output_interval = 0.01");

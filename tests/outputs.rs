@@ -104,3 +104,42 @@ fn a_damped_cohesive_bed_s_final_state_does_not_depend_on_its_outputs() {
 fn the_growing_cake_s_final_state_does_not_depend_on_its_outputs() {
     assert_output_invariant("cake_growth", 0.1, 0.025, &[("fields", "fields = false".to_string())]);
 }
+
+/// Every bit of the state the next step reads, of the simulation stepped
+/// to `end` (s) with `advance_past` at outputs every `interval` (s), each
+/// output read through `with_synchronised`: time, steps, centres (both
+/// parts), velocities and spins.
+fn stepped_state(text: &str, end: f64, interval: f64) -> Vec<u64> {
+    let mut sim = crate::common::simulation(text);
+    let mut k = 1;
+    loop {
+        let target = (k as f64 * interval).min(end);
+        sim.advance_past(target, end).expect("stable");
+        let kinetic = sim.with_synchronised(|sim| sedem::diagnostics::measure(sim).kinetic);
+        assert!(kinetic.is_finite());
+        if target >= end {
+            break;
+        }
+        k += 1;
+    }
+    sim.synchronise();
+    let p = sim.particles();
+    let vectors = [&p.position, &p.position_low, &p.velocity, &p.angular_velocity];
+    let mut bits = vec![sim.time().to_bits(), sim.steps()];
+    bits.extend(vectors.iter().flat_map(|v| v.iter().flat_map(|x| x.iter().map(|c| c.to_bits()))));
+    bits
+}
+
+/// The cohesive bed (spins, rolling springs, adhesion) to 0.05 s, in the
+/// process, at outputs every 7.7 ms and every 1 ms: every bit of the
+/// centres (both parts of the compensated sum), velocities and spins is
+/// the same, as are the time and the number of steps. `final_state.csv`
+/// prints 16 digits; this compares the numbers themselves.
+#[test]
+fn looking_at_the_state_changes_no_bit_of_it() {
+    let text = shipped_case("cohesive_bed", &[("end_time", "end_time = 5.0e-2".to_string())]);
+    let (a, b) = (stepped_state(&text, 0.05, 7.7e-3), stepped_state(&text, 0.05, 1.0e-3));
+    println!("{} numbers compared", a.len());
+    assert!(a.len() > 1000);
+    assert!(a == b, "the state changed with the output times");
+}

@@ -491,6 +491,15 @@ pub(super) fn validate(c: &CaseFile) -> Result<(), CaseError> {
     }
     let r = &c.run;
     positive("run.end_time", r.end_time, "end time (s)")?;
+    // The automatic step's dyadic grid spans the run: beyond these bounds
+    // its powers of two leave the normal floating-point range.
+    if !(1e-9..=1e9).contains(&r.end_time) {
+        return Err(CaseError::new(
+            "run.end_time",
+            format!("end time {} s is outside 1e-9 ... 1e9 s", r.end_time),
+            "give an end time between 1e-9 s and 1e9 s",
+        ));
+    }
     positive("run.output_interval", r.output_interval, "output interval (s)")?;
     if r.output_interval > r.end_time {
         return Err(CaseError::new(

@@ -97,12 +97,10 @@ pub(crate) fn step_policy(
 }
 
 /// The longest automatic step, s: the smallest power of two of seconds not
-/// shorter than the run (`end_time`, s). The steps are this halved: a
-/// dyadic grid fixed by the run's length alone, never by its outputs.
+/// shorter than the run (`end_time`, s, within the 1e-9 ... 1e9 s that
+/// validation allows). The steps are this halved: a dyadic grid fixed by
+/// the run's length alone, never by its outputs.
 pub fn longest_step(end_time: f64) -> f64 {
-    let mut step = 2f64.powi(end_time.log2().ceil() as i32);
-    while step < end_time {
-        step *= 2.0;
-    }
-    step
+    let step = 2f64.powi(end_time.log2().ceil() as i32);
+    if step < end_time { 2.0 * step } else { step }
 }

@@ -41,6 +41,12 @@ pub fn case_grid(case: &Case, domain: &Domain, d_max: f64) -> Result<Grid, CaseE
     Ok(Grid { origin: domain.min, cells, spacing, faces })
 }
 
+/// The fewest fluid steps of a run with the automatic fluid step: slow
+/// particles would allow steps as long as the run, which would leave the
+/// feed's insertions (at fluid steps) and the layer's pressures (from the
+/// fluid) with a step or two per run.
+const MIN_FLUID_STEPS: f64 = 64.0;
+
 /// Builds the coupled fluid of a case: the grid over the domain, the
 /// fluid step and its limits, and the fluid at rest around the particles.
 pub(crate) fn coupled_fluid(
@@ -86,9 +92,10 @@ pub(crate) fn coupled_fluid(
             ));
         }
         TimeStepSpec::Fixed(dt) => (dt, format!("fixed by the case (limit {:.3e} s: {})", limit.0, limit.1)),
-        TimeStepSpec::Named(_) if limit.0 > case.file.run.end_time => {
-            (case.file.run.end_time, format!("auto: the run's length (limit {:.3e} s: {})", limit.0, limit.1))
-        }
+        TimeStepSpec::Named(_) if limit.0 > case.file.run.end_time / MIN_FLUID_STEPS => (
+            case.file.run.end_time / MIN_FLUID_STEPS,
+            format!("auto: 1/{MIN_FLUID_STEPS} of the run (limit {:.3e} s: {})", limit.0, limit.1),
+        ),
         TimeStepSpec::Named(_) => (limit.0, format!("auto: {}", limit.1)),
     };
     let settings = FluidSettings {
