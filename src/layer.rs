@@ -103,6 +103,23 @@ pub struct LayerDiagnostics {
 }
 
 impl LayerDiagnostics {
+    /// The closing line of a run: the porosities and the cake, and where
+    /// the run has a coupled fluid its pressure drops and filtrate (a
+    /// decoupled run has none, and prints none).
+    pub fn summary_line(&self) -> String {
+        let mut line = format!(
+            "layer at t = {:.4e} s: mean porosity {:.12}; cake height {:.4e} m, porosity {:.4}",
+            self.time, self.mean_porosity, self.cake_height, self.cake_porosity
+        );
+        if self.pressure_drop.is_finite() {
+            line += &format!(
+                "; pressure drop {:.4e} Pa (cake {:.4e}, medium {:.4e}); filtrate {:.4e} m^3",
+                self.pressure_drop, self.cake_pressure_drop, self.medium_pressure_drop, self.filtrate_volume
+            );
+        }
+        line
+    }
+
     /// Names, units and descriptions of the figures, in [`Self::values`] order.
     pub const FIELDS: [(&'static str, &'static str, &'static str); 10] = [
         ("time", "s", "simulated time"),
@@ -254,6 +271,39 @@ mod tests {
             ..Default::default()
         };
         Domain::new(&DomainSpec { min: [0.0; 3], max: [1e-3, 1e-3, 2e-3], boundaries })
+    }
+
+    /// A decoupled run's closing line names no pressure or filtrate (it has
+    /// none); a coupled run's names both.
+    #[test]
+    fn the_closing_line_prints_only_what_the_model_has() {
+        let decoupled = LayerDiagnostics {
+            time: 0.1,
+            mean_porosity: 0.7,
+            cake_height: 1e-4,
+            cake_porosity: 0.4,
+            cake_mass: 1e-9,
+            pressure_drop: f64::NAN,
+            cake_pressure_drop: f64::NAN,
+            medium_pressure_drop: f64::NAN,
+            filtrate_velocity: f64::NAN,
+            filtrate_volume: f64::NAN,
+        };
+        let line = decoupled.summary_line();
+        assert!(!line.contains("NaN") && !line.contains("pressure") && line.contains("cake height"), "{line}");
+        let coupled = LayerDiagnostics {
+            pressure_drop: 12.0,
+            cake_pressure_drop: 2.0,
+            medium_pressure_drop: 10.0,
+            filtrate_velocity: 1e-3,
+            filtrate_volume: 1e-9,
+            ..decoupled
+        };
+        let line = coupled.summary_line();
+        assert!(
+            line.contains("pressure drop 1.2000e1 Pa (cake 2.0000e0, medium 1.0000e1); filtrate 1.0000e-9 m^3"),
+            "{line}"
+        );
     }
 
     /// Slab volumes are exact: a sphere cut by any slab planes sums to

@@ -166,18 +166,7 @@ fn run_command(path: PathBuf, out: Option<PathBuf>, force: bool, flags: RunFlags
                 settings.out_dir.display()
             );
             if let Some(layer) = report.layer {
-                println!(
-                    "layer at t = {:.4e} s: mean porosity {:.12}; cake height {:.4e} m, porosity {:.4}; \
-                     pressure drop {:.4e} Pa (cake {:.4e}, medium {:.4e}); filtrate {:.4e} m^3",
-                    layer.time,
-                    layer.mean_porosity,
-                    layer.cake_height,
-                    layer.cake_porosity,
-                    layer.pressure_drop,
-                    layer.cake_pressure_drop,
-                    layer.medium_pressure_drop,
-                    layer.filtrate_volume
-                );
+                println!("{}", layer.summary_line());
             }
             ExitCode::SUCCESS
         }
