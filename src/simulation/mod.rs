@@ -287,13 +287,7 @@ impl Simulation {
     pub fn advance_past(&mut self, target: f64, end: f64) -> Result<(), Blowup> {
         while !reached(self.time, target) && self.rest.since.is_none() {
             let until = self.next_event(end);
-            let fixed = matches!(self.step_control.policy, StepPolicy::Fixed(_)) && self.fluid.is_none();
-            while !reached(self.time, until) && !reached(self.time, target) && self.rest.since.is_none() {
-                self.step_owing_kick(if fixed { f64::INFINITY } else { until - self.time })?;
-                if !fixed && (until - self.time).abs() <= 1e-12 * until {
-                    self.time = until;
-                }
-            }
+            self.step_particles_toward(until, target)?;
             if reached(self.time, until) {
                 self.integrator.settle_kick(&mut self.particles, self.parallel);
                 self.feed_particles();
@@ -391,27 +385,24 @@ impl Simulation {
     }
 
     fn advance_particles_to(&mut self, target: f64) -> Result<(), Blowup> {
-        let stepped = self.step_particles_to(target);
+        let stepped = self.step_particles_toward(target, target);
+        if stepped.is_ok() && self.rest.since.is_some() {
+            self.time = self.time.max(target);
+        }
         self.integrator.settle_kick(&mut self.particles, self.parallel);
         stepped
     }
 
-    /// The steps of [`Self::advance_particles_to`], each but the last owing
-    /// its closing kick to the next.
-    fn step_particles_to(&mut self, target: f64) -> Result<(), Blowup> {
+    /// Steps toward `until` (s), the last step landing on it (a fixed step
+    /// of a decoupled run is not shortened), each step owing its closing
+    /// kick to the next; stops early once the time reaches `stop` (s, at
+    /// most `until`) or the system is at rest.
+    fn step_particles_toward(&mut self, until: f64, stop: f64) -> Result<(), Blowup> {
         let fixed = matches!(self.step_control.policy, StepPolicy::Fixed(_)) && self.fluid.is_none();
-        while !reached(self.time, target) {
-            if self.rest.since.is_some() {
-                self.time = self.time.max(target);
-                break;
-            }
-            if fixed {
-                self.step_owing_kick(f64::INFINITY)?;
-            } else {
-                self.step_owing_kick(target - self.time)?;
-                if (target - self.time).abs() <= 1e-12 * target {
-                    self.time = target;
-                }
+        while !reached(self.time, until) && !reached(self.time, stop) && self.rest.since.is_none() {
+            self.step_owing_kick(if fixed { f64::INFINITY } else { until - self.time })?;
+            if !fixed && (until - self.time).abs() <= 1e-12 * until {
+                self.time = until;
             }
         }
         Ok(())
