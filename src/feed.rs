@@ -16,6 +16,7 @@
 use crate::case::{Case, CaseError, FeedSpec, SizeSpec};
 use crate::geometry::Vec3;
 use crate::particles::{Particles, relaxation_time};
+use crate::persist::{Decoder, Encoder, Persist, StateError};
 use crate::setup::sample_diameters;
 use crate::walls::Domain;
 use rand::{Rng, SeedableRng};
@@ -185,5 +186,35 @@ impl Feed {
     /// Density of the fed material, kg/m^3.
     pub fn density(&self) -> f64 {
         self.density
+    }
+}
+
+impl Persist for Feed {
+    /// The random stream is stored by its position: the seed comes from the
+    /// case.
+    fn save(&self, out: &mut Encoder) {
+        out.section("feed");
+        out.value(self.rng.get_word_pos());
+        out.value(self.owed);
+        out.value(self.last_insertion.0);
+        out.value(self.last_insertion.1);
+        out.value(self.next_time);
+        out.value(self.fed_volume);
+        out.value(self.fed as u64);
+        out.value(self.next_diameter);
+        out.value(self.finished);
+    }
+
+    fn restore(&mut self, input: &mut Decoder) -> Result<(), StateError> {
+        input.section("feed")?;
+        self.rng.set_word_pos(input.value()?);
+        self.owed = input.value()?;
+        self.last_insertion = (input.value()?, input.value()?);
+        self.next_time = input.value()?;
+        self.fed_volume = input.value()?;
+        self.fed = input.value::<u64>()? as usize;
+        self.next_diameter = input.value()?;
+        self.finished = input.value()?;
+        Ok(())
     }
 }

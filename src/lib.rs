@@ -7,6 +7,7 @@
 #![warn(missing_docs)]
 
 pub mod case;
+pub mod checkpoint;
 pub mod contact;
 pub mod contact_state;
 pub mod diagnostics;
@@ -18,6 +19,7 @@ pub mod layer;
 pub mod neighbors;
 pub mod output;
 pub mod particles;
+pub mod persist;
 pub mod run;
 pub mod setup;
 pub mod simd;

@@ -6,6 +6,7 @@
 
 use clap::{Parser, Subcommand};
 use sedem::case::Case;
+use sedem::checkpoint::Checkpoint;
 use sedem::run::{self, RunError, RunSettings};
 use sedem::simulation::{RunOptions, Simulation};
 use sedem::verify::column;
@@ -13,6 +14,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
 
 #[derive(Parser)]
 #[command(name = "sedem", version, about = "DEM sedimentation and filtration, verified against exact answers")]
@@ -30,22 +32,31 @@ enum Command {
         /// Output folder (default: out/<case name>).
         #[arg(long)]
         out: Option<PathBuf>,
-        /// Replace a previous run's outputs in the folder.
+        /// Replace a previous run's outputs in the folder (with --resume:
+        /// resume although the case changed).
         #[arg(long)]
         force: bool,
+        /// Continue the run in the output folder from its newest checkpoint;
+        /// the case may differ only in a later `run.end_time`.
+        #[arg(long)]
+        resume: bool,
         /// Decoupled mode: fluid at rest, pure Stokes drag (the paper's model),
         /// whatever `fluid.coupling` says.
-        #[arg(long)]
+        #[arg(long, conflicts_with = "resume")]
         no_coupling: bool,
         /// Fixed time step in s, overriding the case.
-        #[arg(long)]
+        #[arg(long, conflicts_with = "resume")]
         dt: Option<f64>,
-        /// Worker threads (default: all cores).
-        #[arg(long)]
-        threads: Option<usize>,
-        /// No progress output.
-        #[arg(long)]
-        quiet: bool,
+        #[command(flatten)]
+        common: CommonFlags,
+    },
+    /// Continue the run in a folder from its newest checkpoint, to the end
+    /// time it was running to.
+    Resume {
+        /// The run's output folder.
+        dir: PathBuf,
+        #[command(flatten)]
+        common: CommonFlags,
     },
     /// Validate a case and print its derived figures.
     Check {
@@ -92,14 +103,48 @@ enum Verification {
     },
 }
 
+/// Flags of `run` and `resume`.
+#[derive(clap::Args)]
+struct CommonFlags {
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// No progress output.
+    #[arg(long)]
+    quiet: bool,
+    /// Also write a checkpoint every this many minutes of wall time.
+    #[arg(long, value_name = "MINUTES")]
+    checkpoint_wall: Option<f64>,
+}
+
 /// Particles below which the rayon pool costs more than it saves.
 const PARALLEL_THRESHOLD: usize = 4096;
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
-        Command::Run { case, out, force, no_coupling, dt, threads, quiet } => {
-            run_command(case, out, force, RunFlags { dt, threads, quiet, no_coupling })
+        Command::Run { case, out, force, resume, no_coupling, dt, common } => {
+            let case = match load(&case) {
+                Ok(c) => c,
+                Err(code) => return code,
+            };
+            let dir = out.unwrap_or_else(|| PathBuf::from("out").join(&case.name));
+            let particles = estimated_particles(&case);
+            let what = if resume { What::Resume(Some(case)) } else { What::Run(case) };
+            run_command(what, RunFlags { dir, force, dt, no_coupling, particles, common })
+        }
+        Command::Resume { dir, common } => {
+            let particles = match Checkpoint::newest(&dir).and_then(|c| c.case()) {
+                Ok(case) => estimated_particles(&case),
+                Err(e) => {
+                    eprintln!("{e}");
+                    return ExitCode::from(2);
+                }
+            };
+            run_command(
+                What::Resume(None),
+                RunFlags { dir, force: false, dt: None, no_coupling: false, particles, common },
+            )
         }
         Command::Check { case } => check_command(case),
         Command::Verify { which: Verification::Column { dt, sweep } } => verify_column(dt, sweep),
@@ -115,21 +160,28 @@ fn load(path: &std::path::Path) -> Result<Case, ExitCode> {
     })
 }
 
-/// Command-line settings of `sedem run` beyond the paths.
-struct RunFlags {
-    dt: Option<f64>,
-    threads: Option<usize>,
-    quiet: bool,
-    no_coupling: bool,
+/// What `run_command` does: run a case anew, or resume a run (with the case
+/// file given on the command line, if any).
+enum What {
+    Run(Case),
+    Resume(Option<Case>),
 }
 
-fn run_command(path: PathBuf, out: Option<PathBuf>, force: bool, flags: RunFlags) -> ExitCode {
-    let RunFlags { dt, threads, quiet, no_coupling } = flags;
-    let case = match load(&path) {
-        Ok(c) => c,
-        Err(code) => return code,
-    };
-    let threads = threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+/// Command-line settings of `sedem run` and `sedem resume`.
+struct RunFlags {
+    dir: PathBuf,
+    force: bool,
+    dt: Option<f64>,
+    no_coupling: bool,
+    /// Particles at the start (the thread pool pays off from
+    /// [`PARALLEL_THRESHOLD`]).
+    particles: usize,
+    common: CommonFlags,
+}
+
+fn run_command(what: What, flags: RunFlags) -> ExitCode {
+    let RunFlags { dir, force, dt, no_coupling, particles, common } = flags;
+    let threads = common.threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     let pool = match rayon::ThreadPoolBuilder::new().num_threads(threads).build() {
         Ok(p) => p,
         Err(e) => {
@@ -137,28 +189,44 @@ fn run_command(path: PathBuf, out: Option<PathBuf>, force: bool, flags: RunFlags
             return ExitCode::from(2);
         }
     };
-    let particles: usize = estimated_particles(&case);
+    let checkpoint_wall = match common.checkpoint_wall {
+        Some(m) if !(m.is_finite() && m > 0.0) => {
+            eprintln!("--checkpoint-wall must be a positive number of minutes, got {m}");
+            return ExitCode::from(2);
+        }
+        m => m.map(|m| Duration::from_secs_f64(60.0 * m)),
+    };
     let settings = RunSettings {
-        out_dir: out.unwrap_or_else(|| PathBuf::from("out").join(&case.name)),
+        out_dir: dir,
         force,
         options: RunOptions { time_step: dt, parallel: threads > 1 && particles >= PARALLEL_THRESHOLD, no_coupling },
-        progress: !quiet,
+        progress: !common.quiet,
         interrupt: Arc::new(AtomicBool::new(false)),
+        checkpoint_wall,
     };
     let flag = settings.interrupt.clone();
     if let Err(e) = ctrlc::set_handler(move || {
-        eprintln!("\ninterrupted: stopping at the next output time (Ctrl-C again to kill at once)");
+        eprintln!("\ninterrupted: stopping at the next output time with a checkpoint (Ctrl-C again to kill at once)");
         if flag.swap(true, Ordering::Relaxed) {
             std::process::exit(130);
         }
     }) {
         eprintln!("warning: no Ctrl-C handler ({e}); an interrupt kills the run between outputs");
     }
-    match pool.install(|| run::run(&case, &settings)) {
+    let (name, result) = match &what {
+        What::Run(case) => (case.name.clone(), pool.install(|| run::run(case, &settings))),
+        What::Resume(case) => {
+            (settings.out_dir.display().to_string(), pool.install(|| run::resume(case.as_ref(), &settings)))
+        }
+    };
+    match result {
         Ok(report) => {
+            if let Some(t) = report.resumed_at {
+                println!("resumed at t = {t:.6e} s from the newest checkpoint in {}", settings.out_dir.display());
+            }
             println!(
                 "{}: {} steps in {:.2} s ({:.3e} steps/s); max overlap h/d = {:.3e}; outputs in {}",
-                case.name,
+                name,
                 report.steps,
                 report.wall.as_secs_f64(),
                 report.steps as f64 / report.wall.as_secs_f64().max(1e-9),
@@ -171,15 +239,22 @@ fn run_command(path: PathBuf, out: Option<PathBuf>, force: bool, flags: RunFlags
             ExitCode::SUCCESS
         }
         Err(e @ RunError::Interrupted(_)) => {
-            eprintln!("{e}; outputs up to then are complete in {}", settings.out_dir.display());
+            eprintln!(
+                "{e}; outputs up to then are complete in {0}; continue with `sedem resume {0}`",
+                settings.out_dir.display()
+            );
             ExitCode::from(130)
         }
-        Err(e @ (RunError::Case(_) | RunError::Output(_))) => {
+        Err(e @ (RunError::Case(_) | RunError::Output(_) | RunError::Checkpoint(_))) => {
             eprintln!("{e}");
             ExitCode::from(2)
         }
         Err(e @ RunError::Blowup(_)) => {
-            eprintln!("{e}\noutputs up to the failure are in {}", settings.out_dir.display());
+            eprintln!(
+                "{e}\noutputs up to the failure are in {0}; the state at the output before it is their newest \
+                 checkpoint (resume from it with `sedem run CASE --resume --force` after changing the case)",
+                settings.out_dir.display()
+            );
             ExitCode::from(3)
         }
     }

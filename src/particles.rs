@@ -6,6 +6,7 @@
 
 use crate::contact_state::ContactState;
 use crate::geometry::Vec3;
+use crate::persist::{Decoder, Encoder, Persist, StateError};
 
 /// Stokes relaxation time m / (6 pi mu r), s.
 pub fn relaxation_time(mass: f64, radius: f64, viscosity: f64) -> f64 {
@@ -250,5 +251,71 @@ impl Particles {
             slots[id as usize] = Some(slot);
         }
         slots
+    }
+}
+
+impl Persist for Particles {
+    fn save(&self, out: &mut Encoder) {
+        out.section("particles");
+        out.values(&self.id);
+        out.values(&self.material);
+        for v in [&self.radius, &self.mass, &self.inv_mass, &self.speed, &self.relaxation_time, &self.first_contact] {
+            out.values(v);
+        }
+        for v in [&self.position, &self.position_low, &self.velocity, &self.force] {
+            out.values(v);
+        }
+        for v in [&self.fluid_velocity, &self.fluid_acceleration, &self.drag_impulse, &self.interval_start_velocity] {
+            out.values(v);
+        }
+        out.values(&self.drag_factor);
+        out.values(&self.held);
+        out.values(&self.angular_velocity);
+        out.values(&self.torque);
+        out.values(&self.inv_inertia);
+        out.values(&self.fluid_spin);
+        out.values(&self.wall_contacts);
+        out.value(self.wall_count as u64);
+    }
+
+    fn restore(&mut self, input: &mut Decoder) -> Result<(), StateError> {
+        input.section("particles")?;
+        input.values_into(&mut self.id)?;
+        input.values_into(&mut self.material)?;
+        for v in [
+            &mut self.radius,
+            &mut self.mass,
+            &mut self.inv_mass,
+            &mut self.speed,
+            &mut self.relaxation_time,
+            &mut self.first_contact,
+        ] {
+            input.values_into(v)?;
+        }
+        for v in [&mut self.position, &mut self.position_low, &mut self.velocity, &mut self.force] {
+            input.values_into(v)?;
+        }
+        for v in [
+            &mut self.fluid_velocity,
+            &mut self.fluid_acceleration,
+            &mut self.drag_impulse,
+            &mut self.interval_start_velocity,
+        ] {
+            input.values_into(v)?;
+        }
+        input.values_into(&mut self.drag_factor)?;
+        input.values_into(&mut self.held)?;
+        input.values_into(&mut self.angular_velocity)?;
+        input.values_into(&mut self.torque)?;
+        input.values_into(&mut self.inv_inertia)?;
+        input.values_into(&mut self.fluid_spin)?;
+        input.values_into(&mut self.wall_contacts)?;
+        self.wall_count = input.value::<u64>()? as usize;
+        let n = self.len();
+        let per_particle = [self.material.len(), self.radius.len(), self.position.len(), self.velocity.len()];
+        if per_particle.iter().any(|&m| m != n) || self.wall_contacts.len() != n * self.wall_count {
+            return Err(StateError("the stored particle arrays differ in length".into()));
+        }
+        Ok(())
     }
 }

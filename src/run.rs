@@ -1,11 +1,16 @@
 //! The `sedem run` driver: steps a case to its end, writing outputs at the
 //! first step at or past every output time (the outputs never shorten a
-//! step) and a summary at the end, also when a run fails.
+//! step), checkpoints at the outputs they fall on, and a summary at the end,
+//! also when a run fails or is interrupted. [`resume`] continues a run from
+//! its newest checkpoint, bit for bit as if it had never stopped.
 
-use crate::case::{Case, CaseError};
+use crate::case::{Case, CaseError, OutputSpec};
+use crate::checkpoint::{self, Checkpoint, CheckpointError, RunPosition, StoredOptions};
 use crate::diagnostics::{self, Snapshot};
 use crate::layer::LayerDiagnostics;
-use crate::output::{self, FieldsWriter, LayerSeries, Outcome, OutputError, SeriesWriter};
+use crate::output::{
+    self, CheckpointRecord, FieldsWriter, LayerSeries, Outcome, OutputError, RunHistory, SeriesWriter,
+};
 use crate::simulation::{Blowup, RunOptions, Simulation};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
@@ -19,15 +24,19 @@ use std::time::{Duration, Instant};
 pub struct RunSettings {
     /// Output folder.
     pub out_dir: PathBuf,
-    /// Replace a previous run's files in `out_dir`.
+    /// Replace a previous run's files in `out_dir`; on resume, accept a
+    /// changed case.
     pub force: bool,
     /// Options over the case.
     pub options: RunOptions,
     /// Print progress (a bar on a terminal, plain lines otherwise).
     pub progress: bool,
     /// Set (by a Ctrl-C handler) to stop the run at the next output time,
-    /// with every file closed and complete.
+    /// with a checkpoint and every file closed and complete.
     pub interrupt: Arc<AtomicBool>,
+    /// Wall time between checkpoints besides the case's simulated interval
+    /// (None: by simulated time only).
+    pub checkpoint_wall: Option<Duration>,
 }
 
 /// Why a run stopped early.
@@ -37,6 +46,8 @@ pub enum RunError {
     Case(CaseError),
     /// The output folder cannot be used (exit code 2).
     Output(OutputError),
+    /// No checkpoint can be written or resumed from (exit code 2).
+    Checkpoint(CheckpointError),
     /// The simulation blew up (exit code 3); outputs up to then are kept.
     Blowup(Blowup),
     /// The user interrupted the run (exit code 130) at this time, s;
@@ -49,6 +60,7 @@ impl std::fmt::Display for RunError {
         match self {
             RunError::Case(e) => e.fmt(f),
             RunError::Output(e) => e.fmt(f),
+            RunError::Checkpoint(e) => e.fmt(f),
             RunError::Blowup(e) => e.fmt(f),
             RunError::Interrupted(t) => write!(f, "interrupted at t = {t:.6e} s"),
         }
@@ -67,18 +79,25 @@ impl From<OutputError> for RunError {
         RunError::Output(e)
     }
 }
+impl From<CheckpointError> for RunError {
+    fn from(e: CheckpointError) -> Self {
+        RunError::Checkpoint(e)
+    }
+}
 
 /// What a finished run reports.
 #[derive(Debug, Clone)]
 pub struct RunReport {
     /// State at the end.
     pub last: Snapshot,
-    /// Steps taken.
+    /// Steps taken (over every resume).
     pub steps: u64,
-    /// Wall time, s.
+    /// Wall time (over every resume), s.
     pub wall: Duration,
     /// The layer at the end (cases that measure one).
     pub layer: Option<LayerDiagnostics>,
+    /// Where the run was resumed from: the checkpoint's time (s), if it was.
+    pub resumed_at: Option<f64>,
 }
 
 /// The layer's outputs: `layer.csv` and, if asked, `fields.nc`.
@@ -115,74 +134,313 @@ impl LayerOutput {
     }
 }
 
+/// Every file a run appends to as it goes.
+struct Outputs {
+    series: SeriesWriter,
+    layer: Option<LayerOutput>,
+}
+
+impl Outputs {
+    fn create(dir: &Path, case: &Case, sim: &Simulation, force: bool) -> Result<Outputs, OutputError> {
+        let spec = &case.file.output;
+        let series = SeriesWriter::create(dir, spec.positions, spec.contacts)?;
+        Ok(Outputs { series, layer: LayerOutput::create(dir, case, sim, force)? })
+    }
+
+    /// The files of a run in `dir` cut back to where they stood at
+    /// `position`; every file is checked before any is cut.
+    fn reopen(dir: &Path, case: &Case, sim: &Simulation, position: &RunPosition) -> Result<Outputs, OutputError> {
+        output::check_lengths(dir, &position.files)?;
+        if let Some(slices) = position.field_slices {
+            FieldsWriter::check_slices(dir, slices as usize)?;
+        }
+        let series = SeriesWriter::reopen(dir, &position.files, position.initial_energy)?;
+        let layer = match position.files.iter().find(|(name, _)| name == "layer.csv") {
+            Some((_, length)) => {
+                let fields = match position.field_slices {
+                    Some(slices) => Some(FieldsWriter::reopen(dir, case, sim, slices as usize)?),
+                    None => None,
+                };
+                let last = sim.measure_layer().map(|state| state.diagnostics);
+                Some(LayerOutput { series: LayerSeries::reopen(dir, *length)?, fields, last })
+            }
+            None => None,
+        };
+        Ok(Outputs { series, layer })
+    }
+
+    fn record(&mut self, sim: &Simulation, measured: &Snapshot) -> Result<(), OutputError> {
+        self.series.record(sim, measured)?;
+        if let Some(layer) = &mut self.layer {
+            layer.record(sim)?;
+        }
+        Ok(())
+    }
+
+    /// Syncs the files to disk: their lengths (name, bytes) and the time
+    /// slices of `fields.nc`.
+    fn sync(&mut self) -> Result<(Vec<(String, u64)>, Option<u64>), OutputError> {
+        let mut files = self.series.sync()?;
+        let mut slices = None;
+        if let Some(layer) = &mut self.layer {
+            files.push(layer.series.sync()?);
+            slices = layer.fields.as_ref().map(|f| f.slices() as u64);
+        }
+        Ok((files, slices))
+    }
+}
+
+/// A run in progress: the simulation, its outputs and where the loop over
+/// output times stands.
+struct Runner<'a> {
+    case: &'a Case,
+    dir: PathBuf,
+    options: StoredOptions,
+    sim: Simulation,
+    outputs: Outputs,
+    /// Index k of the next output time k * output_interval.
+    next_output: u64,
+    /// Time of the last output written, s.
+    recorded: f64,
+    initial_energy: f64,
+    last: Snapshot,
+    /// Wall time of the run before this process took it up, s.
+    wall_before: f64,
+    /// Steps taken before this process took it up.
+    steps_before: u64,
+    /// End of the run, s.
+    end: f64,
+    history: RunHistory,
+}
+
 /// Runs a case to its end time (or until `settings.interrupt` is set).
 pub fn run(case: &Case, settings: &RunSettings) -> Result<RunReport, RunError> {
-    let mut sim = Simulation::new(case, settings.options)?;
+    let sim = Simulation::new(case, settings.options)?;
     output::prepare_folder(&settings.out_dir, settings.force)?;
-    let dir = &settings.out_dir;
-    let spec = &case.file.output;
-    let mut series = SeriesWriter::create(dir, spec.positions, spec.contacts)?;
-    let mut layer = LayerOutput::create(dir, case, &sim, settings.force)?;
-    let mut last = diagnostics::measure(&sim);
-    series.record(&sim, &last)?;
-    if let Some(layer) = &mut layer {
-        layer.record(&sim)?;
-    }
-    let initial_energy = last.mechanical();
-    let mut recorded = sim.time();
+    let mut outputs = Outputs::create(&settings.out_dir, case, &sim, settings.force)?;
+    let last = diagnostics::measure(&sim);
+    outputs.record(&sim, &last)?;
+    let runner = Runner {
+        case,
+        dir: settings.out_dir.clone(),
+        options: StoredOptions { time_step: settings.options.time_step, no_coupling: settings.options.no_coupling },
+        recorded: sim.time(),
+        initial_energy: last.mechanical(),
+        sim,
+        outputs,
+        next_output: 1,
+        last,
+        wall_before: 0.0,
+        steps_before: 0,
+        end: case.file.run.end_time,
+        history: RunHistory::default(),
+    };
+    runner.run(settings)
+}
 
-    let interval = case.file.run.output_interval;
-    let end = case.file.run.end_time;
-    let outputs = (end / interval - 1e-9).ceil() as u64;
-    let progress = Progress::new(settings.progress, outputs);
-    let started = Instant::now();
-    let mut outcome = Outcome::Finished;
-    for k in 1..=outputs {
-        if settings.interrupt.load(Ordering::Relaxed) {
-            outcome = Outcome::Interrupted;
-            break;
+/// Resumes the run in `settings.out_dir` from its newest valid checkpoint,
+/// to the end time of `given` (the case file named on the command line) or
+/// of the stored case. The output files are cut back to the checkpoint and
+/// appended to; nothing is touched until the checkpoint, the case and the
+/// files have all been checked.
+pub fn resume(given: Option<&Case>, settings: &RunSettings) -> Result<RunReport, RunError> {
+    let checkpoint = Checkpoint::newest(&settings.out_dir)?;
+    let (case, end) = checkpoint::case_to_resume(&checkpoint, given, settings.force)?;
+    let stored = checkpoint.options;
+    let options = RunOptions { time_step: stored.time_step, no_coupling: stored.no_coupling, ..settings.options };
+    let mut sim = Simulation::new(&case, options)?;
+    checkpoint.restore(&mut sim)?;
+    let position = checkpoint.position.clone();
+    let outputs = Outputs::reopen(&settings.out_dir, &case, &sim, &position)?;
+    let last = sim.with_synchronised(diagnostics::measure);
+    let mut history = RunHistory { resumes: position.resumes.clone(), ..RunHistory::default() };
+    history.resumes.push((checkpoint.time, checkpoint.steps));
+    let runner = Runner {
+        case: &case,
+        dir: settings.out_dir.clone(),
+        options: stored,
+        sim,
+        outputs,
+        next_output: position.next_output,
+        recorded: position.recorded,
+        initial_energy: position.initial_energy,
+        last,
+        wall_before: position.wall,
+        steps_before: checkpoint.steps,
+        end,
+        history,
+    };
+    runner.run(settings)
+}
+
+impl Runner<'_> {
+    /// Steps to `end` (s) output by output, checkpointing on the way.
+    fn run(mut self, settings: &RunSettings) -> Result<RunReport, RunError> {
+        let end = self.end;
+        let interval = self.case.file.run.output_interval;
+        let checkpoint_interval =
+            self.case.file.output.checkpoint_interval.unwrap_or(OutputSpec::OUTPUTS_PER_CHECKPOINT * interval);
+        let outputs = (end / interval - 1e-9).ceil() as u64;
+        let progress = Progress::new(settings.progress, outputs);
+        let started = Instant::now();
+        let mut last_checkpoint = Instant::now();
+        let mut next_checkpoint = next_multiple(self.recorded, checkpoint_interval);
+        let mut outcome = Outcome::Finished;
+        while self.next_output <= outputs {
+            if settings.interrupt.load(Ordering::Relaxed) {
+                outcome = Outcome::Interrupted;
+                break;
+            }
+            let target = (self.next_output as f64 * interval).min(end);
+            if let Err(blowup) = self.sim.advance_past(target, end) {
+                return Err(self.fail(blowup, settings, started));
+            }
+            // A step that passed several output times is recorded once, at
+            // the time it reached.
+            if self.sim.time() > self.recorded {
+                self.record()?;
+            }
+            self.next_output += 1;
+            progress.update(self.next_output - 1, &self.sim, self.sim.steps() - self.steps_before, started.elapsed());
+            let wall_due = settings.checkpoint_wall.is_some_and(|w| last_checkpoint.elapsed() >= w);
+            if self.sim.time() >= next_checkpoint * (1.0 - 1e-12) || wall_due {
+                self.checkpoint(started)?;
+                last_checkpoint = Instant::now();
+                next_checkpoint = next_multiple(self.sim.time(), checkpoint_interval);
+            }
         }
-        let target = (k as f64 * interval).min(end);
-        if let Err(blowup) = sim.advance_past(target, end) {
-            sim.synchronise();
-            last = diagnostics::measure(&sim);
-            outcome = Outcome::Failed(blowup.to_string());
-            progress.finish();
-            let layer = layer.map(LayerOutput::close).transpose()?.flatten();
-            output::write_final_state(dir, &sim)?;
-            output::write_summary(dir, &sim, &last, initial_energy, started.elapsed(), &outcome, layer.as_ref())?;
-            warn_of_clamps(&sim);
-            return Err(RunError::Blowup(blowup));
+        // The checkpoint holds the state with its half kick still owed, as
+        // the loop carries it, so a run resumed from it (extended, say)
+        // continues the same sequence of operations.
+        self.checkpoint(started)?;
+        self.sim.synchronise();
+        progress.finish();
+        let layer = self.close(started, &outcome)?;
+        let resumed_at = self.history.resumes.last().map(|r| r.0);
+        if outcome == Outcome::Interrupted {
+            return Err(RunError::Interrupted(self.sim.time()));
         }
-        // A step that passed several output times is recorded once, at
-        // the time it reached.
-        if sim.time() > recorded {
-            let t0 = Instant::now();
-            let measured = sim.with_synchronised(|sim| -> Result<_, OutputError> {
-                let measured = diagnostics::measure(sim);
-                series.record(sim, &measured)?;
-                if let Some(layer) = &mut layer {
-                    layer.record(sim)?;
-                }
-                Ok(measured)
-            })?;
-            last = measured;
-            recorded = sim.time();
-            sim.book_output_time(t0.elapsed());
-        }
-        progress.update(k, &sim, started.elapsed());
+        let (steps, wall) = (self.sim.steps(), self.wall(started));
+        Ok(RunReport { last: self.last, steps, wall, layer, resumed_at })
     }
-    sim.synchronise();
-    progress.finish();
-    let wall = started.elapsed();
-    let layer = layer.map(LayerOutput::close).transpose()?.flatten();
-    output::write_final_state(dir, &sim)?;
-    output::write_summary(dir, &sim, &last, initial_energy, wall, &outcome, layer.as_ref())?;
-    warn_of_clamps(&sim);
-    if outcome == Outcome::Interrupted {
-        return Err(RunError::Interrupted(sim.time()));
+
+    fn wall(&self, started: Instant) -> Duration {
+        Duration::from_secs_f64(self.wall_before) + started.elapsed()
     }
-    Ok(RunReport { last, steps: sim.steps(), wall, layer })
+
+    /// Writes the outputs of the state now, its velocities given the kick
+    /// they are owed (and taken back after).
+    fn record(&mut self) -> Result<(), OutputError> {
+        let t0 = Instant::now();
+        let outputs = &mut self.outputs;
+        self.last = self.sim.with_synchronised(|sim| -> Result<_, OutputError> {
+            let measured = diagnostics::measure(sim);
+            outputs.record(sim, &measured)?;
+            Ok(measured)
+        })?;
+        self.recorded = self.sim.time();
+        self.sim.book_output_time(t0.elapsed());
+        Ok(())
+    }
+
+    /// Where the loop and the files stand now (at the end of an output
+    /// iteration, with the files synced to disk).
+    fn position(&mut self, started: Instant) -> Result<RunPosition, OutputError> {
+        let (files, field_slices) = self.outputs.sync()?;
+        Ok(RunPosition {
+            next_output: self.next_output,
+            recorded: self.recorded,
+            initial_energy: self.initial_energy,
+            wall: self.wall(started).as_secs_f64(),
+            files,
+            field_slices,
+            resumes: self.history.resumes.clone(),
+        })
+    }
+
+    fn checkpoint(&mut self, started: Instant) -> Result<(), RunError> {
+        let clock = Instant::now();
+        let position = self.position(started)?;
+        let (path, bytes) = checkpoint::write(&self.dir, self.case, self.options, self.end, &self.sim, &position)?;
+        self.history.checkpoints_written += 1;
+        self.history.last_checkpoint =
+            Some(CheckpointRecord { path, time: self.sim.time(), bytes, write_seconds: clock.elapsed().as_secs_f64() });
+        self.sim.book_output_time(clock.elapsed());
+        Ok(())
+    }
+
+    /// Closes the files and writes the final state and the summary.
+    fn close(&mut self, started: Instant, outcome: &Outcome) -> Result<Option<LayerDiagnostics>, OutputError> {
+        let layer = self.outputs.layer.take().map(LayerOutput::close).transpose()?.flatten();
+        output::write_final_state(&self.dir, &self.sim)?;
+        let wall = self.wall(started);
+        output::write_summary(
+            &self.dir,
+            &self.sim,
+            &self.last,
+            self.initial_energy,
+            wall,
+            outcome,
+            layer.as_ref(),
+            &self.history,
+        )?;
+        warn_of_clamps(&self.sim);
+        Ok(layer)
+    }
+
+    /// A blow-up in the output iteration `next_output`: the last good state
+    /// (at the output before) is checkpointed, then the failed state is
+    /// written as the final state and the summary says why.
+    fn fail(mut self, blowup: Blowup, settings: &RunSettings, started: Instant) -> RunError {
+        let saved = self.checkpoint_last_good_state(settings, started);
+        self.sim.synchronise();
+        self.last = diagnostics::measure(&self.sim);
+        let closed = self.close(started, &Outcome::Failed(blowup.to_string()));
+        match (saved, closed) {
+            (Err(e), _) => e,
+            (_, Err(e)) => RunError::Output(e),
+            _ => RunError::Blowup(blowup),
+        }
+    }
+
+    /// Rebuilds the state at the end of the last output iteration that
+    /// completed, by stepping the newest checkpoint (or the start) forward
+    /// again, which gives the same state to the bit, and checkpoints it.
+    fn checkpoint_last_good_state(&mut self, settings: &RunSettings, started: Instant) -> Result<(), RunError> {
+        let failed = self.next_output;
+        let options =
+            RunOptions { time_step: self.options.time_step, no_coupling: self.options.no_coupling, ..settings.options };
+        let mut good = Simulation::new(self.case, options)?;
+        let mut from = 1;
+        if let Ok(newest) = Checkpoint::newest(&self.dir) {
+            if newest.case_text != self.case.source || newest.position.next_output >= failed {
+                // Another case's state (a forced resume), or already the
+                // last good one.
+                return Ok(());
+            }
+            newest.restore(&mut good)?;
+            from = newest.position.next_output;
+        }
+        let (interval, end) = (self.case.file.run.output_interval, self.end);
+        for k in from..failed {
+            let target = (k as f64 * interval).min(end);
+            if good.advance_past(target, end).is_err() {
+                return Ok(());
+            }
+        }
+        let clock = Instant::now();
+        let position = RunPosition { next_output: failed, ..self.position(started)? };
+        let (path, bytes) = checkpoint::write(&self.dir, self.case, self.options, self.end, &good, &position)?;
+        self.history.checkpoints_written += 1;
+        self.history.last_checkpoint =
+            Some(CheckpointRecord { path, time: good.time(), bytes, write_seconds: clock.elapsed().as_secs_f64() });
+        Ok(())
+    }
+}
+
+/// The first multiple of `interval` (s) after `time` (s).
+fn next_multiple(time: f64, interval: f64) -> f64 {
+    ((time / interval) * (1.0 + 1e-12)).floor().max(0.0) * interval + interval
 }
 
 /// A line on stderr when a safety clamp of the coupled model acted: the run
@@ -214,8 +472,9 @@ impl Progress {
         Progress { bar, plain: enabled && !terminal, outputs }
     }
 
-    fn update(&self, k: u64, sim: &Simulation, wall: Duration) {
-        let rate = sim.steps() as f64 / wall.as_secs_f64().max(1e-9);
+    /// Reports output `k`, after `steps` steps in `wall` time.
+    fn update(&self, k: u64, sim: &Simulation, steps: u64, wall: Duration) {
+        let rate = steps as f64 / wall.as_secs_f64().max(1e-9);
         let msg = format!("t = {:.4e} s  {:.3e} steps/s  dt = {:.2e} s", sim.time(), rate, sim.current_step());
         if let Some(bar) = &self.bar {
             bar.set_position(k);

@@ -2,6 +2,7 @@
 //! follows the contacts present and imminent.
 
 use crate::contact::{ContactStats, normal};
+use crate::persist::{Decoder, Encoder, Persist, StateError};
 
 /// How the step is chosen.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -112,5 +113,44 @@ impl StepControl {
             self.growth_streak = 0;
         }
         self.current
+    }
+}
+
+impl Persist for StepControl {
+    /// The policy is stored too: its automatic maximum follows the run's
+    /// end time, which an extended run changes.
+    fn save(&self, out: &mut Encoder) {
+        out.section("step_control");
+        match self.policy {
+            StepPolicy::Fixed(dt) => {
+                out.value(0u8);
+                out.value(dt);
+                out.value(0.0f64);
+            }
+            StepPolicy::Auto { steps_per_collision, max_step } => {
+                out.value(1u8);
+                out.value(steps_per_collision);
+                out.value(max_step);
+            }
+        }
+        out.value(self.gravity);
+        out.value(self.current);
+        out.value(self.measure_limit);
+        out.value(self.growth_streak);
+    }
+
+    fn restore(&mut self, input: &mut Decoder) -> Result<(), StateError> {
+        input.section("step_control")?;
+        let (kind, a, b) = (input.value::<u8>()?, input.value::<f64>()?, input.value::<f64>()?);
+        self.policy = match kind {
+            0 => StepPolicy::Fixed(a),
+            1 => StepPolicy::Auto { steps_per_collision: a, max_step: b },
+            _ => return Err(StateError(format!("unknown step policy {kind}"))),
+        };
+        self.gravity = input.value()?;
+        self.current = input.value()?;
+        self.measure_limit = input.value()?;
+        self.growth_streak = input.value()?;
+        Ok(())
     }
 }

@@ -630,6 +630,15 @@ pub struct OutputSpec {
     /// Slab thickness of `porosity_profile`, m (default a tenth of the
     /// smallest diameter).
     pub profile_resolution: Option<f64>,
+    /// Simulated time between checkpoints, s (default ten output
+    /// intervals): one is written at the first output at or after each
+    /// multiple of it, and at the end, on Ctrl-C and on a failure.
+    pub checkpoint_interval: Option<f64>,
+}
+
+impl OutputSpec {
+    /// Outputs between checkpoints when `checkpoint_interval` is not given.
+    pub const OUTPUTS_PER_CHECKPOINT: f64 = 10.0;
 }
 
 /// `[filter]`: the domain's z_min face is a filter medium: a wall for the

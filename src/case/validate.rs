@@ -230,6 +230,9 @@ fn validate_feed(c: &CaseFile, feed: &FeedSpec) -> Result<(), CaseError> {
 }
 
 fn validate_fields(c: &CaseFile) -> Result<(), CaseError> {
+    if let Some(interval) = c.output.checkpoint_interval {
+        positive("output.checkpoint_interval", interval, "simulated time between checkpoints (s)")?;
+    }
     if let Some(dz) = c.output.profile_resolution {
         positive("output.profile_resolution", dz, "profile slab thickness (m)")?;
     }

@@ -26,6 +26,7 @@ use crate::contact_state::ContactState;
 use crate::geometry::Vec3;
 use crate::neighbors::NeighborList;
 use crate::particles::Particles;
+use crate::persist::{Decoder, Encoder, Persist, StateError};
 use crate::simd::Avx2;
 use crate::walls::Domain;
 use damping::{Undamped, Viscoelastic};
@@ -392,4 +393,42 @@ pub fn closing_time(gap: f64, speed: f64, accel: f64) -> f64 {
     }
     let root = (speed * speed + 4.0 * accel * gap).sqrt();
     if speed + root > 0.0 { 2.0 * gap / (speed + root) } else { f64::INFINITY }
+}
+
+impl Persist for ContactModel {
+    fn save(&self, out: &mut Encoder) {
+        out.section("contacts");
+        out.value(self.evaluation);
+        out.values(&self.history.states);
+    }
+
+    fn restore(&mut self, input: &mut Decoder) -> Result<(), StateError> {
+        input.section("contacts")?;
+        self.evaluation = input.value()?;
+        input.values_into(&mut self.history.states)
+    }
+}
+
+impl Persist for ContactStats {
+    fn save(&self, out: &mut Encoder) {
+        out.section("contact_stats");
+        out.value(self.touching as u64);
+        out.value(self.impact_measure);
+        out.value(self.overlap_sum);
+        out.value(self.min_closing_time);
+        out.value(self.max_overlap.0);
+        out.value(self.max_overlap.1 as u64);
+        out.value(self.dissipated);
+    }
+
+    fn restore(&mut self, input: &mut Decoder) -> Result<(), StateError> {
+        input.section("contact_stats")?;
+        self.touching = input.value::<u64>()? as usize;
+        self.impact_measure = input.value()?;
+        self.overlap_sum = input.value()?;
+        self.min_closing_time = input.value()?;
+        self.max_overlap = (input.value()?, input.value::<u64>()? as usize);
+        self.dissipated = input.value()?;
+        Ok(())
+    }
 }

@@ -44,6 +44,7 @@ mod self_mobility;
 pub use crate::case::DragPorosity;
 use crate::geometry::Vec3;
 use crate::particles::Particles;
+use crate::persist::{Decoder, Encoder, Persist, StateError};
 use clamps::{ClampCounter, ClampCounts};
 use columns::Columns;
 pub use coupling::{cell_porosity, interval_velocity};
@@ -485,5 +486,110 @@ mod tests {
         }
         let spin = fluid.spin_at(&Vec3::new(2.6e-3, 3.1e-3, 2.9e-3));
         assert!((spin - Vec3::new(0.0, 0.5 * gamma, omega)).norm() < 1e-9, "{spin:?}");
+    }
+}
+
+impl Persist for Fluid {
+    /// The fields and everything booked between exchanges; the grid's
+    /// matrices and the self-mobility come from the case. The inflow faces'
+    /// speeds are stored: a constant-pressure inflow changes them.
+    fn save(&self, out: &mut Encoder) {
+        out.section("fluid");
+        for field in self.velocity.iter() {
+            out.values(field);
+        }
+        for field in [&self.pressure, &self.porosity, &self.previous_porosity, &self.held_solid] {
+            out.values(field);
+        }
+        let face_fields = [
+            &self.face_porosity,
+            &self.previous_face_porosity,
+            &self.response,
+            &self.held_response,
+            &self.held_momentum,
+            &self.advance,
+            &self.pressure_share,
+            &self.boundary_gradient,
+        ];
+        for field in face_fields.into_iter().flatten() {
+            out.values(field);
+        }
+        let inflow: Vec<f64> = self
+            .grid
+            .faces
+            .iter()
+            .flatten()
+            .map(|face| if let FluidFace::Inflow(q) = face { *q } else { f64::NAN })
+            .collect();
+        out.values(&inflow);
+        out.value(self.next_exchange);
+        out.value(self.steps);
+        out.value(self.boundary_impulse);
+        out.value(self.outflow_volume);
+        out.value(self.inflow_volume);
+        out.value(self.last.divergence);
+        out.value(self.last.relative_divergence);
+        out.value(self.last.max_speed);
+        self.pressure_solver.stats.save(out);
+        for component in &self.components {
+            component.solver.stats.save(out);
+        }
+        let c = &self.counters;
+        for stage in [c.porosity, c.drag, c.momentum, c.pressure] {
+            out.value(stage.as_nanos());
+        }
+        self.clamps.save(out);
+    }
+
+    fn restore(&mut self, input: &mut Decoder) -> Result<(), StateError> {
+        input.section("fluid")?;
+        for (a, field) in self.velocity.iter_mut().enumerate() {
+            input.values_exact(field, &format!("fluid velocity on the faces normal to axis {a}"))?;
+        }
+        input.values_exact(&mut self.pressure, "pressure field")?;
+        input.values_exact(&mut self.porosity, "porosity field")?;
+        input.values_exact(&mut self.previous_porosity, "porosity field")?;
+        input.values_exact(&mut self.held_solid, "held solid fraction field")?;
+        let face_fields = [
+            &mut self.face_porosity,
+            &mut self.previous_face_porosity,
+            &mut self.response,
+            &mut self.held_response,
+            &mut self.held_momentum,
+            &mut self.advance,
+            &mut self.pressure_share,
+            &mut self.boundary_gradient,
+        ];
+        for field in face_fields.into_iter().flatten() {
+            input.values_exact(field, "face field")?;
+        }
+        let mut inflow = [0.0; 6];
+        input.values_exact(&mut inflow, "inflow speeds")?;
+        for (face, q) in self.grid.faces.iter_mut().flatten().zip(inflow) {
+            if let FluidFace::Inflow(speed) = face {
+                *speed = q;
+            }
+        }
+        self.next_exchange = input.value()?;
+        self.steps = input.value()?;
+        self.boundary_impulse = input.value()?;
+        self.outflow_volume = input.value()?;
+        self.inflow_volume = input.value()?;
+        self.last = ExchangeReport {
+            divergence: input.value()?,
+            relative_divergence: input.value()?,
+            max_speed: input.value()?,
+        };
+        self.pressure_solver.stats.restore(input)?;
+        for component in &mut self.components {
+            component.solver.stats.restore(input)?;
+        }
+        let mut stages = [Duration::ZERO; 4];
+        for stage in &mut stages {
+            *stage = Duration::from_nanos(input.value::<u128>()? as u64);
+        }
+        let [porosity, drag, momentum, pressure] = stages;
+        self.counters = FluidCounters { porosity, drag, momentum, pressure };
+        self.clamps.restore(input)
     }
 }

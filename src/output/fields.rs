@@ -64,9 +64,71 @@ impl FieldsWriter {
             },
         })?;
         let coupled = sim.fluid().is_some();
-        define(&mut file, case, sim, &spec.grid, coupled, spec.settings.resolution).map_err(fail)?;
+        let particles = sim.particles().len() as u64;
+        define(&mut file, case, sim, &spec.grid, coupled, spec.settings.resolution, particles).map_err(fail)?;
         file.sync().map_err(fail)?;
         Ok(FieldsWriter { file, path, slices: 0, coupled })
+    }
+
+    /// Checks that the `fields.nc` of a run in `dir` holds at least
+    /// `slices` time slices (before anything is cut back).
+    pub fn check_slices(dir: &Path, slices: usize) -> Result<(), OutputError> {
+        let path = dir.join(FIELDS_FILE);
+        let fail = |message: String| OutputError { path: path.clone(), message };
+        let old = netcdf::open(&path).map_err(|e| fail(format!("cannot open the run's NetCDF file: {e}")))?;
+        let found = old.dimension("time").map_or(0, |d| d.len());
+        if found < slices {
+            return Err(fail(format!(
+                "it holds {found} time slices, fewer than the {slices} it held at the checkpoint: the run folder \
+                 was changed; start the run anew with --force"
+            )));
+        }
+        Ok(())
+    }
+
+    /// Reopens the `fields.nc` of a run in `dir`, cut back to its first
+    /// `slices` time slices, to append to. NetCDF cannot shorten a
+    /// dimension, so the slices are copied into a new file with the same
+    /// layout and attributes, which then replaces the old one.
+    pub fn reopen(dir: &Path, case: &Case, sim: &Simulation, slices: usize) -> Result<FieldsWriter, OutputError> {
+        let path = dir.join(FIELDS_FILE);
+        let partial = dir.join(format!("{FIELDS_FILE}.partial"));
+        let fail = |e: netcdf::Error| OutputError { path: path.clone(), message: format!("cannot cut back: {e}") };
+        let Some(spec) = sim.layer() else {
+            return Err(OutputError { path, message: "the case measures no layer (no grid)".into() });
+        };
+        FieldsWriter::check_slices(dir, slices)?;
+        let old = netcdf::open(&path).map_err(fail)?;
+        let particles = match old.attribute("particles").map(|a| a.value()) {
+            Some(Ok(netcdf::AttributeValue::Ulonglong(n))) => n,
+            _ => sim.particles().len() as u64,
+        };
+        if partial.exists() {
+            std::fs::remove_file(&partial).map_err(|e| super::io_error(&partial, e))?;
+        }
+        let coupled = sim.fluid().is_some();
+        let mut file = netcdf::create_with(&partial, netcdf::Options::NETCDF4).map_err(fail)?;
+        define(&mut file, case, sim, &spec.grid, coupled, spec.settings.resolution, particles).map_err(fail)?;
+        for var in old.variables() {
+            let dims: Vec<usize> = var.dimensions().iter().map(|d| d.len()).collect();
+            if slices == 0 || var.dimensions().first().is_none_or(|d| d.name() != "time") {
+                continue;
+            }
+            let start = vec![0; dims.len()];
+            let mut count = dims.clone();
+            count[0] = slices;
+            let values: Vec<f64> = var.get_values((start.as_slice(), count.as_slice())).map_err(fail)?;
+            let name = var.name();
+            let mut target =
+                file.variable_mut(&name).ok_or_else(|| fail(netcdf::Error::Str(format!("no variable `{name}`"))))?;
+            target.put_values(&values, (start.as_slice(), count.as_slice())).map_err(fail)?;
+        }
+        file.sync().map_err(fail)?;
+        file.close().map_err(fail)?;
+        drop(old);
+        std::fs::rename(&partial, &path).map_err(|e| super::io_error(&path, e))?;
+        let file = netcdf::append(&path).map_err(fail)?;
+        Ok(FieldsWriter { file, path, slices, coupled })
     }
 
     /// Path of the file.
@@ -127,6 +189,7 @@ fn define(
     grid: &Grid,
     coupled: bool,
     resolution: f64,
+    particles: u64,
 ) -> Result<(), netcdf::Error> {
     let [nx, ny, nz] = grid.cells;
     let profile = crate::layer::Profile::measure(sim.particles(), sim.domain(), resolution);
@@ -184,7 +247,7 @@ fn define(
         "coupling",
         if coupled { "two-way (coarse fluid grid)" } else { "decoupled (fluid at rest, pure Stokes drag)" },
     )?;
-    file.add_attribute("particles", sim.particles().len() as u64)?;
+    file.add_attribute("particles", particles)?;
     file.add_attribute("viscosity_Pa_s", case.file.fluid.viscosity)?;
     file.add_attribute("cell_size_m", grid.spacing.as_slice().to_vec())?;
     file.add_attribute("profile_resolution_m", profile.thickness)?;

@@ -4,7 +4,8 @@
 //! - `final_state.csv`: every particle at the end;
 //! - `summary.json`: wall time, steps, throughput, energies, stage timings;
 //! - `layer.csv`, `fields.nc`: the filtration layer's diagnostics and its
-//!   porosity fields (NetCDF), in cases that measure a layer.
+//!   porosity fields (NetCDF), in cases that measure a layer;
+//! - `checkpoints/`: the newest two checkpoints ([`crate::checkpoint`]).
 //!
 //! Rows and slices are flushed as they are written, so an interrupted run
 //! keeps what it wrote.
@@ -14,15 +15,23 @@ mod series;
 mod summary;
 
 pub use fields::{FIELDS_FILE, FieldsWriter};
-pub use series::{LayerSeries, SeriesWriter, write_final_state};
-pub use summary::{Outcome, write_summary};
+pub use series::{LayerSeries, SeriesWriter, check_lengths, write_final_state};
+pub use summary::{CheckpointRecord, Outcome, RunHistory, write_summary};
 
 use std::io;
 use std::path::{Path, PathBuf};
 
 /// Files that mark a folder as holding a previous run.
-const RUN_FILES: [&str; 7] =
-    ["series.csv", "positions.csv", "contacts.csv", "final_state.csv", "summary.json", "layer.csv", "fields.nc"];
+const RUN_FILES: [&str; 8] = [
+    "series.csv",
+    "positions.csv",
+    "contacts.csv",
+    "final_state.csv",
+    "summary.json",
+    "layer.csv",
+    "fields.nc",
+    crate::checkpoint::FOLDER,
+];
 
 /// An output folder problem, reported with exit code 2.
 #[derive(Debug)]
@@ -50,6 +59,12 @@ pub fn prepare_folder(dir: &Path, force: bool) -> Result<(), OutputError> {
             message: "a previous run's output is there; pass --out with another folder, or --force to replace it"
                 .into(),
         });
+    }
+    // A replaced run's checkpoints would otherwise be resumed in place of
+    // the new run's.
+    let checkpoints = dir.join(crate::checkpoint::FOLDER);
+    if force && checkpoints.is_dir() {
+        std::fs::remove_dir_all(&checkpoints).map_err(|e| io_error(&checkpoints, e))?;
     }
     std::fs::create_dir_all(dir).map_err(|e| OutputError {
         path: dir.to_path_buf(),

@@ -5,7 +5,7 @@ use crate::diagnostics::Snapshot;
 use crate::layer::LayerDiagnostics;
 use crate::simulation::Simulation;
 use std::fs::File;
-use std::io::{BufWriter, Write};
+use std::io::{BufWriter, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
 /// Header of `series.csv`.
@@ -25,9 +25,55 @@ impl Csv {
         writeln!(csv.out, "{header}").map_err(|e| io_error(&csv.path, e))?;
         Ok(csv)
     }
+    /// Opens a file a run wrote, cut back to its first `length` bytes, to
+    /// append to.
+    fn reopen(dir: &Path, name: &str, length: u64) -> Result<Csv, OutputError> {
+        let path = dir.join(name);
+        let file = std::fs::OpenOptions::new().write(true).open(&path).map_err(|e| io_error(&path, e))?;
+        file.set_len(length).map_err(|e| io_error(&path, e))?;
+        let mut out = BufWriter::new(file);
+        out.seek(SeekFrom::End(0)).map_err(|e| io_error(&path, e))?;
+        Ok(Csv { path, out })
+    }
+
     fn flush(&mut self) -> Result<(), OutputError> {
         self.out.flush().map_err(|e| io_error(&self.path, e))
     }
+
+    /// Syncs the file to disk; returns its name and length, bytes.
+    fn sync(&mut self) -> Result<(String, u64), OutputError> {
+        self.flush()?;
+        let file = self.out.get_ref();
+        file.sync_data().map_err(|e| io_error(&self.path, e))?;
+        let length = file.metadata().map_err(|e| io_error(&self.path, e))?.len();
+        let name = self.path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        Ok((name, length))
+    }
+}
+
+/// Checks that every file of `lengths` (name, bytes) in `dir` holds at
+/// least that many bytes, before any is cut back.
+pub fn check_lengths(dir: &Path, lengths: &[(String, u64)]) -> Result<(), OutputError> {
+    for (name, length) in lengths {
+        let path = dir.join(name);
+        let found = std::fs::metadata(&path).map_err(|e| OutputError {
+            path: path.clone(),
+            message: format!(
+                "cannot read it ({e}): the run folder no longer holds the files the checkpoint was written with"
+            ),
+        })?;
+        if found.len() < *length {
+            return Err(OutputError {
+                path,
+                message: format!(
+                    "it holds {} bytes, fewer than the {length} it held at the checkpoint: the run folder was changed; \
+                     start the run anew with --force",
+                    found.len()
+                ),
+            });
+        }
+    }
+    Ok(())
 }
 
 /// Writes the CSV files of a run, one block of rows per output time.
@@ -51,6 +97,34 @@ impl SeriesWriter {
                 .transpose()?,
             initial_energy: None,
         })
+    }
+
+    /// Reopens the CSV files of a run at the lengths (name, bytes) a
+    /// checkpoint gives, whose first record had mechanical energy
+    /// `initial_energy` (J).
+    pub fn reopen(dir: &Path, lengths: &[(String, u64)], initial_energy: f64) -> Result<SeriesWriter, OutputError> {
+        let open = |name: &str| -> Result<Option<Csv>, OutputError> {
+            lengths.iter().find(|(n, _)| n == name).map(|(n, l)| Csv::reopen(dir, n, *l)).transpose()
+        };
+        let series = open("series.csv")?.ok_or_else(|| OutputError {
+            path: dir.join("series.csv"),
+            message: "the checkpoint names no series.csv".into(),
+        })?;
+        Ok(SeriesWriter {
+            series,
+            positions: open("positions.csv")?,
+            contacts: open("contacts.csv")?,
+            initial_energy: Some(initial_energy),
+        })
+    }
+
+    /// Syncs the files to disk; returns each one's name and length, bytes.
+    pub fn sync(&mut self) -> Result<Vec<(String, u64)>, OutputError> {
+        let mut lengths = vec![self.series.sync()?];
+        for csv in [&mut self.positions, &mut self.contacts].into_iter().flatten() {
+            lengths.push(csv.sync()?);
+        }
+        Ok(lengths)
     }
 
     /// Mechanical energy at the first record, J.
@@ -127,6 +201,16 @@ impl LayerSeries {
             .map(|(name, units, _)| if *units == "1" { name.to_string() } else { format!("{name}_{units}") })
             .collect();
         Ok(LayerSeries { csv: Csv::create(dir, "layer.csv", &header.join(",").replace(' ', "_"))? })
+    }
+
+    /// Reopens `layer.csv` in `dir` at `length` bytes.
+    pub fn reopen(dir: &Path, length: u64) -> Result<LayerSeries, OutputError> {
+        Ok(LayerSeries { csv: Csv::reopen(dir, "layer.csv", length)? })
+    }
+
+    /// Syncs the file to disk; returns its name and length, bytes.
+    pub fn sync(&mut self) -> Result<(String, u64), OutputError> {
+        self.csv.sync()
     }
 
     /// Appends one row and flushes it.

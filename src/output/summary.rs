@@ -7,7 +7,7 @@ use crate::fluid::linsolve::SolveStats;
 use crate::layer::LayerDiagnostics;
 use crate::simulation::Simulation;
 use serde_json::json;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 /// The coupled fluid's part of the summary: grid, steps, solver counts.
@@ -63,8 +63,34 @@ pub enum Outcome {
     Interrupted,
 }
 
+/// The last checkpoint a run wrote.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CheckpointRecord {
+    /// Its file.
+    pub path: PathBuf,
+    /// Simulated time it holds, s.
+    pub time: f64,
+    /// Its size, bytes.
+    pub bytes: u64,
+    /// Wall time it took to write, s.
+    pub write_seconds: f64,
+}
+
+/// How a run came to its end: where it was resumed, what it checkpointed.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct RunHistory {
+    /// Each resume: the checkpoint's simulated time (s) and steps.
+    pub resumes: Vec<(f64, u64)>,
+    /// Checkpoints written since the start (over every resume).
+    pub checkpoints_written: u64,
+    /// The last of them.
+    pub last_checkpoint: Option<CheckpointRecord>,
+}
+
 /// Writes `summary.json` for a finished, failed or interrupted run, with
-/// the last layer diagnostics when the case measures a layer.
+/// the last layer diagnostics when the case measures a layer. `wall` is the
+/// run's wall time over all its resumes.
+#[allow(clippy::too_many_arguments)]
 pub fn write_summary(
     dir: &Path,
     sim: &Simulation,
@@ -73,6 +99,7 @@ pub fn write_summary(
     wall: Duration,
     outcome: &Outcome,
     layer: Option<&LayerDiagnostics>,
+    history: &RunHistory,
 ) -> Result<(), OutputError> {
     let (status, failure) = match outcome {
         Outcome::Finished => ("finished", None),
@@ -135,6 +162,16 @@ pub fn write_summary(
             "fluid_coupling": c.fluid_coupling.as_secs_f64(),
         },
         "fluid": sim.fluid().map(fluid_summary),
+        "resumed_from": history.resumes.iter().map(|&(t, steps)| json!({"time_s": t, "steps": steps})).collect::<Vec<_>>(),
+        "checkpoints": {
+            "written": history.checkpoints_written,
+            "last": history.last_checkpoint.as_ref().map(|c| json!({
+                "file": c.path.display().to_string(),
+                "time_s": c.time,
+                "bytes": c.bytes,
+                "write_time_s": c.write_seconds,
+            })),
+        },
         "layer": layer,
     });
     let path = dir.join("summary.json");

@@ -34,6 +34,7 @@ use crate::integrate::{BodyForces, DriftReport, Integrator};
 use crate::layer::{self, LayerSpec, LayerState};
 use crate::neighbors::NeighborList;
 use crate::particles::Particles;
+use crate::persist::{Decoder, Encoder, Persist, StateError};
 use crate::setup::figures::{derive_figures, stiffest_measure};
 use crate::setup::{self, checks};
 use crate::step_control::{StepControl, StepPolicy};
@@ -643,5 +644,83 @@ impl Simulation {
     /// Smallest step taken so far, s.
     pub fn smallest_step(&self) -> f64 {
         self.smallest_step
+    }
+}
+
+impl Persist for Simulation {
+    /// Everything the next step reads: the particles, the neighbour list
+    /// and contact history, the step controller, the owed half kick, the
+    /// rest detector, the fluid and the feed, and the run's accumulators.
+    fn save(&self, out: &mut Encoder) {
+        out.section("simulation");
+        out.value(self.time);
+        out.value(self.steps);
+        out.value(self.dissipated);
+        out.value(self.contact_dissipated);
+        out.value(self.lost as u64);
+        out.value(self.next_id);
+        out.value(self.last_max_speed);
+        out.value(self.smallest_step);
+        out.value(self.integrator.owed_kick());
+        out.values(&self.body.gravity);
+        self.last_stats.save(out);
+        self.particles.save(out);
+        self.neighbors.save(out);
+        self.contact.save(out);
+        self.step_control.save(out);
+        self.rest.save(out);
+        self.counters.save(out);
+        out.value(self.fluid.is_some());
+        if let Some(fluid) = &self.fluid {
+            fluid.save(out);
+        }
+        out.value(self.feed.is_some());
+        if let Some(feed) = &self.feed {
+            feed.save(out);
+        }
+    }
+
+    fn restore(&mut self, input: &mut Decoder) -> Result<(), StateError> {
+        input.section("simulation")?;
+        self.time = input.value()?;
+        self.steps = input.value()?;
+        self.dissipated = input.value()?;
+        self.contact_dissipated = input.value()?;
+        self.lost = input.value::<u64>()? as usize;
+        self.next_id = input.value()?;
+        self.last_max_speed = input.value()?;
+        self.smallest_step = input.value()?;
+        self.integrator.owe_kick(input.value()?);
+        self.integrator.invalidate();
+        input.values_exact(&mut self.body.gravity, "gravity per material")?;
+        self.last_stats.restore(input)?;
+        self.particles.restore(input)?;
+        self.neighbors.restore(input)?;
+        self.contact.restore(input)?;
+        self.step_control.restore(input)?;
+        self.rest.restore(input)?;
+        self.counters.restore(input)?;
+        let coupled = input.value::<bool>()?;
+        match (&mut self.fluid, coupled) {
+            (Some(fluid), true) => fluid.restore(input)?,
+            (None, false) => {}
+            (Some(_), false) => {
+                return Err(StateError("the checkpoint is of a decoupled run and this run is coupled".into()));
+            }
+            (None, true) => {
+                return Err(StateError("the checkpoint is of a coupled run and this run is decoupled".into()));
+            }
+        }
+        let fed = input.value::<bool>()?;
+        match (&mut self.feed, fed) {
+            (Some(feed), true) => feed.restore(input)?,
+            (None, false) => {}
+            _ => return Err(StateError("the checkpoint and this case differ in having a [feed]".into())),
+        }
+        if self.neighbors.slot_count() > self.particles.len() || self.particles.id.iter().any(|&id| id >= self.next_id)
+        {
+            return Err(StateError("the stored neighbour list or ids do not fit the stored particles".into()));
+        }
+        Ok(())
     }
 }

@@ -2,6 +2,7 @@
 //! their equilibrium skips its remaining time.
 
 use crate::contact::ContactStats;
+use crate::persist::{Decoder, Encoder, Persist, StateError};
 
 /// Detects that the whole system has come to rest at its equilibrium, after
 /// which nothing can change (the decoupled model has no driving), so the
@@ -48,5 +49,20 @@ impl RestDetector {
         } else {
             self.slow_since = None;
         }
+    }
+}
+
+impl Persist for RestDetector {
+    fn save(&self, out: &mut Encoder) {
+        out.section("rest");
+        out.option(self.slow_since);
+        out.option(self.since);
+    }
+
+    fn restore(&mut self, input: &mut Decoder) -> Result<(), StateError> {
+        input.section("rest")?;
+        self.slow_since = input.option()?;
+        self.since = input.option()?;
+        Ok(())
     }
 }

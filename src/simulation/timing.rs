@@ -2,6 +2,7 @@
 //! reads the clock on one step in [`SAMPLE_EVERY`] (a clock read costs as
 //! much as a small step) and books its laps.
 
+use crate::persist::{Decoder, Encoder, Persist, StateError};
 use std::time::{Duration, Instant};
 
 /// Wall-clock time spent in each stage. Timed on one step in
@@ -76,5 +77,28 @@ impl StageTimer {
             counters.contact_forces += self.laps[Stage::ContactForces as usize];
             counters.sampled_steps += 1;
         }
+    }
+}
+
+impl Persist for Counters {
+    fn save(&self, out: &mut Encoder) {
+        out.section("counters");
+        for stage in [self.neighbor_search, self.contact_forces, self.integration, self.fluid_coupling, self.output] {
+            out.value(stage.as_nanos());
+        }
+        out.value(self.contact_entries);
+        out.value(self.sampled_steps);
+    }
+
+    fn restore(&mut self, input: &mut Decoder) -> Result<(), StateError> {
+        input.section("counters")?;
+        let mut stages = [Duration::ZERO; 5];
+        for stage in &mut stages {
+            *stage = Duration::from_nanos(input.value::<u128>()? as u64);
+        }
+        [self.neighbor_search, self.contact_forces, self.integration, self.fluid_coupling, self.output] = stages;
+        self.contact_entries = input.value()?;
+        self.sampled_steps = input.value()?;
+        Ok(())
     }
 }
