@@ -11,7 +11,7 @@
 
 use crate::case::{Case, CaseError};
 use crate::persist::{Decoder, Encoder, Persist, StateError};
-use crate::simulation::Simulation;
+use crate::simulation::{RunOptions, Simulation};
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::Write;
@@ -73,6 +73,22 @@ pub struct StoredOptions {
     pub time_step: Option<f64>,
     /// `--no-coupling`.
     pub no_coupling: bool,
+    /// Whether the steps ran on the thread pool. Its results do not depend
+    /// on the number of threads, but differ in the last bits from the
+    /// serial loops', so a resumed run takes the same path.
+    pub parallel: bool,
+}
+
+impl StoredOptions {
+    /// The options a run used.
+    pub fn of(options: &RunOptions) -> StoredOptions {
+        StoredOptions { time_step: options.time_step, no_coupling: options.no_coupling, parallel: options.parallel }
+    }
+
+    /// The run options to continue with.
+    pub fn run_options(&self) -> RunOptions {
+        RunOptions { time_step: self.time_step, no_coupling: self.no_coupling, parallel: self.parallel }
+    }
 }
 
 /// A checkpoint read back from disk.
@@ -169,6 +185,7 @@ pub fn write(
     out.value(crc32fast::hash(case.source.as_bytes()));
     out.option(options.time_step);
     out.value(options.no_coupling);
+    out.value(options.parallel);
     out.value(end_time);
     out.value(sim.time());
     out.value(sim.steps());
@@ -248,7 +265,8 @@ impl Checkpoint {
             let case_name = input.str()?;
             let case_text = input.str()?;
             let case_crc = input.value()?;
-            let options = StoredOptions { time_step: input.option()?, no_coupling: input.value()? };
+            let options =
+                StoredOptions { time_step: input.option()?, no_coupling: input.value()?, parallel: input.value()? };
             let times = [input.value()?, input.value()?];
             let steps = input.value()?;
             let position = decode_position(&mut input)?;

@@ -261,6 +261,38 @@ impl NeighborList {
     }
 }
 
+impl Persist for NeighborList {
+    fn save(&self, out: &mut Encoder) {
+        out.section("neighbors");
+        for v in [&self.offsets, &self.later, &self.pair_starts, &self.neighbors, &self.pair_first, &self.pair_second] {
+            out.values(v);
+        }
+        out.values(&self.wall_mask);
+        out.values(&self.near_walls);
+        out.values(&self.reference);
+        out.value(self.builds);
+    }
+
+    fn restore(&mut self, input: &mut Decoder) -> Result<(), StateError> {
+        input.section("neighbors")?;
+        for v in [
+            &mut self.offsets,
+            &mut self.later,
+            &mut self.pair_starts,
+            &mut self.neighbors,
+            &mut self.pair_first,
+            &mut self.pair_second,
+        ] {
+            input.values_into(v)?;
+        }
+        input.values_into(&mut self.wall_mask)?;
+        input.values_into(&mut self.near_walls)?;
+        input.values_into(&mut self.reference)?;
+        self.builds = input.value()?;
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -323,37 +355,5 @@ mod tests {
         }
         assert_eq!(list.pair_first.len(), list.pair_count());
         assert!(wrapped > 0, "the test must cover pairs through the periodic faces");
-    }
-}
-
-impl Persist for NeighborList {
-    fn save(&self, out: &mut Encoder) {
-        out.section("neighbors");
-        for v in [&self.offsets, &self.later, &self.pair_starts, &self.neighbors, &self.pair_first, &self.pair_second] {
-            out.values(v);
-        }
-        out.values(&self.wall_mask);
-        out.values(&self.near_walls);
-        out.values(&self.reference);
-        out.value(self.builds);
-    }
-
-    fn restore(&mut self, input: &mut Decoder) -> Result<(), StateError> {
-        input.section("neighbors")?;
-        for v in [
-            &mut self.offsets,
-            &mut self.later,
-            &mut self.pair_starts,
-            &mut self.neighbors,
-            &mut self.pair_first,
-            &mut self.pair_second,
-        ] {
-            input.values_into(v)?;
-        }
-        input.values_into(&mut self.wall_mask)?;
-        input.values_into(&mut self.near_walls)?;
-        input.values_into(&mut self.reference)?;
-        self.builds = input.value()?;
-        Ok(())
     }
 }

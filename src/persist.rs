@@ -195,7 +195,7 @@ impl<'a> Decoder<'a> {
     /// An array.
     pub fn values<T: Plain>(&mut self) -> Result<Vec<T>, StateError> {
         let count = self.value::<u64>()? as usize;
-        let raw = self.take(count.checked_mul(T::SIZE).unwrap_or(usize::MAX))?;
+        let raw = self.take(count.saturating_mul(T::SIZE))?;
         Ok(raw.chunks_exact(T::SIZE).map(T::get).collect())
     }
 

@@ -134,6 +134,9 @@ impl LayerOutput {
     }
 }
 
+/// Each output file's name and length, bytes.
+type FileLengths = Vec<(String, u64)>;
+
 /// Every file a run appends to as it goes.
 struct Outputs {
     series: SeriesWriter,
@@ -179,7 +182,7 @@ impl Outputs {
 
     /// Syncs the files to disk: their lengths (name, bytes) and the time
     /// slices of `fields.nc`.
-    fn sync(&mut self) -> Result<(Vec<(String, u64)>, Option<u64>), OutputError> {
+    fn sync(&mut self) -> Result<(FileLengths, Option<u64>), OutputError> {
         let mut files = self.series.sync()?;
         let mut slices = None;
         if let Some(layer) = &mut self.layer {
@@ -223,7 +226,7 @@ pub fn run(case: &Case, settings: &RunSettings) -> Result<RunReport, RunError> {
     let runner = Runner {
         case,
         dir: settings.out_dir.clone(),
-        options: StoredOptions { time_step: settings.options.time_step, no_coupling: settings.options.no_coupling },
+        options: StoredOptions::of(&settings.options),
         recorded: sim.time(),
         initial_energy: last.mechanical(),
         sim,
@@ -247,8 +250,7 @@ pub fn resume(given: Option<&Case>, settings: &RunSettings) -> Result<RunReport,
     let checkpoint = Checkpoint::newest(&settings.out_dir)?;
     let (case, end) = checkpoint::case_to_resume(&checkpoint, given, settings.force)?;
     let stored = checkpoint.options;
-    let options = RunOptions { time_step: stored.time_step, no_coupling: stored.no_coupling, ..settings.options };
-    let mut sim = Simulation::new(&case, options)?;
+    let mut sim = Simulation::new(&case, stored.run_options())?;
     checkpoint.restore(&mut sim)?;
     let position = checkpoint.position.clone();
     let outputs = Outputs::reopen(&settings.out_dir, &case, &sim, &position)?;
@@ -293,7 +295,7 @@ impl Runner<'_> {
             }
             let target = (self.next_output as f64 * interval).min(end);
             if let Err(blowup) = self.sim.advance_past(target, end) {
-                return Err(self.fail(blowup, settings, started));
+                return Err(self.fail(blowup, started));
             }
             // A step that passed several output times is recorded once, at
             // the time it reached.
@@ -391,8 +393,8 @@ impl Runner<'_> {
     /// A blow-up in the output iteration `next_output`: the last good state
     /// (at the output before) is checkpointed, then the failed state is
     /// written as the final state and the summary says why.
-    fn fail(mut self, blowup: Blowup, settings: &RunSettings, started: Instant) -> RunError {
-        let saved = self.checkpoint_last_good_state(settings, started);
+    fn fail(mut self, blowup: Blowup, started: Instant) -> RunError {
+        let saved = self.checkpoint_last_good_state(started);
         self.sim.synchronise();
         self.last = diagnostics::measure(&self.sim);
         let closed = self.close(started, &Outcome::Failed(blowup.to_string()));
@@ -406,11 +408,9 @@ impl Runner<'_> {
     /// Rebuilds the state at the end of the last output iteration that
     /// completed, by stepping the newest checkpoint (or the start) forward
     /// again, which gives the same state to the bit, and checkpoints it.
-    fn checkpoint_last_good_state(&mut self, settings: &RunSettings, started: Instant) -> Result<(), RunError> {
+    fn checkpoint_last_good_state(&mut self, started: Instant) -> Result<(), RunError> {
         let failed = self.next_output;
-        let options =
-            RunOptions { time_step: self.options.time_step, no_coupling: self.options.no_coupling, ..settings.options };
-        let mut good = Simulation::new(self.case, options)?;
+        let mut good = Simulation::new(self.case, self.options.run_options())?;
         let mut from = 1;
         if let Ok(newest) = Checkpoint::newest(&self.dir) {
             if newest.case_text != self.case.source || newest.position.next_output >= failed {

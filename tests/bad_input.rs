@@ -4,6 +4,7 @@
 //! folder and runs the built binary on it.
 
 use crate::common;
+use crate::common::scratch;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -62,14 +63,6 @@ fn explicit(positions: &str) -> String {
     edit(COLUMN_BLOCK, &block)
 }
 
-/// A fresh, empty folder for one test.
-fn scratch(test: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("sedem-bad-input-{}-{test}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).expect("create the scratch folder");
-    dir
-}
-
 /// Writes `text` as `case.toml` in `dir` and returns its path.
 fn write_case(dir: &Path, text: &str) -> PathBuf {
     let path = dir.join("case.toml");
@@ -96,7 +89,7 @@ fn assert_refusal(out: &Output, names: &[&str]) {
 
 /// `sedem run` on `text` must be refused naming `names`, writing no output.
 fn assert_run_refused(test: &str, text: &str, names: &[&str]) {
-    let dir = scratch(test);
+    let dir = scratch("bad-input", test);
     let case = write_case(&dir, text);
     let out_dir = dir.join("out");
     let out = sedem(&dir, &["run", case.to_str().unwrap(), "--out", out_dir.to_str().unwrap(), "--quiet"]);
@@ -107,7 +100,7 @@ fn assert_run_refused(test: &str, text: &str, names: &[&str]) {
 
 #[test]
 fn base_case_is_valid() {
-    let dir = scratch("base_case_is_valid");
+    let dir = scratch("bad-input", "base_case_is_valid");
     let case = write_case(&dir, BASE);
     let out = sedem(&dir, &["check", case.to_str().unwrap()]);
     let stderr = String::from_utf8_lossy(&out.stderr);
@@ -260,7 +253,7 @@ fn unknown_drag_law_is_refused_with_key_and_fix() {
 /// (exit 3) with the residual of every iteration, never a silent answer.
 #[test]
 fn non_converging_solve_stops_the_run_with_its_residual_history() {
-    let dir = scratch("cg_no_convergence");
+    let dir = scratch("bad-input", "cg_no_convergence");
     let case = write_case(&dir, &coupled("density = 1000.0\ncell_size = 2.5e-4\nmax_iterations = 1"));
     let out_dir = dir.join("out");
     let out = sedem(&dir, &["run", case.to_str().unwrap(), "--out", out_dir.to_str().unwrap(), "--quiet"]);
@@ -280,7 +273,7 @@ fn periodic_z_is_refused_without_coupling() {
 
 #[test]
 fn check_on_a_bad_case_is_refused_with_key_and_fix() {
-    let dir = scratch("check_on_a_bad_case");
+    let dir = scratch("bad-input", "check_on_a_bad_case");
     let case = write_case(&dir, &edit("density = 2500.0", "density = -2500.0"));
     let out = sedem(&dir, &["check", case.to_str().unwrap()]);
     assert_refusal(&out, &["material[0].density"]);
@@ -289,7 +282,7 @@ fn check_on_a_bad_case_is_refused_with_key_and_fix() {
 
 #[test]
 fn previous_run_output_is_kept_unless_forced() {
-    let dir = scratch("previous_run_output");
+    let dir = scratch("bad-input", "previous_run_output");
     let case = write_case(&dir, BASE);
     let out_dir = dir.join("out");
     std::fs::create_dir_all(&out_dir).expect("create the output folder");
@@ -439,7 +432,7 @@ fn bad_wall_modulus_is_refused_with_key_and_fix() {
         assert_run_refused(test, &wall(value), names);
     }
     for value in ["\"rigid\"", "1.5e11"] {
-        let dir = scratch("wall_modulus_valid");
+        let dir = scratch("bad-input", "wall_modulus_valid");
         let case = write_case(&dir, &wall(value));
         let out = sedem(&dir, &["check", case.to_str().unwrap()]);
         let stderr = String::from_utf8_lossy(&out.stderr);

@@ -7,6 +7,42 @@ use sedem::simulation::{RunOptions, Simulation};
 use sedem::verify::Check;
 use sedem::verify::page::{self, Group};
 
+/// An empty scratch folder `sedem-<group>-<process id>-<name>` in the
+/// system's temporary folder.
+pub fn scratch(group: &str, name: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("sedem-{group}-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("create the scratch folder");
+    dir
+}
+
+/// The text of the shipped case `cases/<name>.toml` with, for each
+/// `(start, line)` of `edits`, the lines that start with `start` replaced
+/// by `line`. Panics if no line starts so.
+pub fn shipped_case(name: &str, edits: &[(&str, String)]) -> String {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("cases").join(format!("{name}.toml"));
+    let mut text = std::fs::read_to_string(path).expect("the shipped case");
+    for (start, line) in edits {
+        assert!(text.lines().any(|l| l.starts_with(start)), "{name}: no line {start}");
+        text = replace_lines(&text, start, line);
+    }
+    text
+}
+
+/// `text` with each line that starts with `start` replaced by `line`.
+pub fn replace_lines(text: &str, start: &str, line: &str) -> String {
+    text.lines().map(|l| if l.starts_with(start) { line } else { l }).collect::<Vec<_>>().join("\n") + "\n"
+}
+
+/// `text` with `line` in its `[output]` table (which it gets if it has none).
+pub fn with_output_line(text: &str, line: &str) -> String {
+    if text.contains("[output]") {
+        text.replacen("[output]", &format!("[output]\n{line}"), 1)
+    } else {
+        format!("{text}\n[output]\n{line}\n")
+    }
+}
+
 /// The simulation of the case `text`, with the default run options
 /// (serial, the case's own step, coupling as the case says).
 pub fn simulation(text: &str) -> Simulation {

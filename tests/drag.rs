@@ -3,9 +3,10 @@
 //! against Di Felice's single-sphere drag, and the Reynolds numbers and
 //! warnings of `sedem check`.
 
+use crate::common::scratch;
 use sedem::verify::coupling::{self, D, FLUID_DENSITY, WATER_VISCOSITY};
 use std::f64::consts::PI;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 
 /// Superficial Reynolds number rho d U / mu of the finite-Re bed: Ergun's
@@ -137,14 +138,6 @@ output_interval = 0.02
     assert!(error.abs() < 0.03, "error {error:+.3e}");
 }
 
-/// A fresh, empty folder for one test.
-fn scratch(test: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("sedem-drag-{}-{test}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).expect("create the scratch folder");
-    dir
-}
-
 /// What `sedem check` prints for the case file `path`, run in `dir`.
 fn check(dir: &Path, path: &Path) -> String {
     let out = Command::new(env!("CARGO_BIN_EXE_sedem"))
@@ -194,7 +187,7 @@ output_interval = 0.01
 /// `di_felice_full` and `inertia = true` it warns of neither.
 #[test]
 fn check_warns_of_creeping_flow_laws_at_finite_reynolds() {
-    let dir = scratch("finite_reynolds");
+    let dir = scratch("drag", "finite_reynolds");
     let path = dir.join("case.toml");
     std::fs::write(&path, coarse_sphere_case("drag = \"di_felice\"")).expect("write the case");
     let out = check(&dir, &path);

@@ -7,12 +7,13 @@
 //! fail, naming what is missing.
 
 use crate::common::edit;
+use crate::common::scratch;
 use sedem::case::Case;
 use sedem::layer::LayerDiagnostics;
 use sedem::output::{self, FieldsWriter};
 use sedem::simulation::{RunOptions, Simulation};
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 
 /// A small coupled constant-rate filtration: 150 glass spheres carried by
@@ -70,13 +71,6 @@ end_time = 0.02
 output_interval = 0.005
 "#;
 
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("sedem-fields-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).expect("temp dir");
-    dir
-}
-
 fn sedem(args: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_sedem")).args(args).output().expect("the sedem binary runs")
 }
@@ -102,7 +96,7 @@ fn xarray_check(dir: &Path, printed_mean: f64, expected: Option<&Path>) {
 /// netcdf crate, and by xarray.
 #[test]
 fn netcdf_round_trip_is_exact_in_rust_and_in_xarray() {
-    let dir = scratch("round-trip");
+    let dir = scratch("fields", "round-trip");
     let case = Case::parse(FILTRATION, "small_filtration").expect("valid case");
     let mut sim = Simulation::new(&case, RunOptions::default()).expect("valid start");
     let mut writer = FieldsWriter::create(&dir, &case, &sim, false).expect("create fields.nc");
@@ -160,7 +154,7 @@ fn netcdf_round_trip_is_exact_in_rust_and_in_xarray() {
 /// unless --force.
 #[test]
 fn xarray_opens_a_run_and_existing_files_are_never_overwritten() {
-    let dir = scratch("run");
+    let dir = scratch("fields", "run");
     let case = dir.join("small_filtration.toml");
     std::fs::write(&case, FILTRATION).expect("write case");
     let out = dir.join("out");
@@ -189,7 +183,7 @@ fn xarray_opens_a_run_and_existing_files_are_never_overwritten() {
 /// An output folder that cannot be created is a clear error, exit 2.
 #[test]
 fn an_unwritable_output_folder_is_refused() {
-    let dir = scratch("unwritable");
+    let dir = scratch("fields", "unwritable");
     let case = dir.join("small_filtration.toml");
     std::fs::write(&case, FILTRATION).expect("write case");
     let blocker = dir.join("a_file");
@@ -205,7 +199,7 @@ fn an_unwritable_output_folder_is_refused() {
 /// to the failure (exit 3).
 #[test]
 fn a_run_that_fails_mid_way_leaves_a_valid_file() {
-    let dir = scratch("failure");
+    let dir = scratch("fields", "failure");
     // A modulus far too low for the load: the bed's overlaps run away once
     // the particles have landed, after the first outputs.
     let text = edit(&edit(FILTRATION, "modulus = 1.0e5", "modulus = 3.0"), "end_time = 0.02", "end_time = 0.5");
@@ -226,7 +220,7 @@ fn a_run_that_fails_mid_way_leaves_a_valid_file() {
 /// closed: exit 130, status "interrupted", fields.nc valid.
 #[test]
 fn an_interrupt_closes_the_files_cleanly() {
-    let dir = scratch("interrupt");
+    let dir = scratch("fields", "interrupt");
     let case = dir.join("long.toml");
     std::fs::write(&case, edit(FILTRATION, "end_time = 0.02", "end_time = 100.0")).expect("write case");
     let out = dir.join("out");

@@ -1,34 +1,9 @@
 //! Outputs never steer a run: a run's final state does not depend on how
 //! often, or what, it writes.
 
-use std::path::{Path, PathBuf};
+use crate::common::{replace_lines, scratch, shipped_case};
+use std::path::Path;
 use std::process::Command;
-
-/// A scratch folder for this test process.
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("sedem-outputs-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).expect("scratch folder");
-    dir
-}
-
-/// The shipped case `name` with each `(line start, replacement line)` of
-/// `edits` applied: the line that starts with it is replaced.
-fn shipped_case(name: &str, edits: &[(&str, String)]) -> String {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases").join(format!("{name}.toml"));
-    let mut text = std::fs::read_to_string(path).expect("the shipped case");
-    for (start, line) in edits {
-        assert!(text.lines().any(|l| l.starts_with(start)), "{name}: no line {start}");
-        text = shipped_case_text(&text, start, line.clone());
-    }
-    text
-}
-
-/// `text` with each line that starts with `start` replaced by `line`.
-fn shipped_case_text(text: &str, start: &str, line: String) -> String {
-    text.lines().map(|l| if l.starts_with(start) { line.clone() } else { l.to_string() }).collect::<Vec<_>>().join("\n")
-        + "\n"
-}
 
 /// Runs `text` with `sedem run` in `dir/label`; returns `final_state.csv`'s
 /// bytes and `series.csv`'s number of rows.
@@ -54,7 +29,7 @@ fn final_state(dir: &Path, label: &str, text: &str) -> (Vec<u8>, usize) {
 /// outputs switched (on where the case has them off) and `extra` edits,
 /// and asserts that the final states are the same to the byte.
 fn assert_output_invariant(name: &str, end: f64, interval: f64, extra: &[(&str, String)]) {
-    let dir = scratch(name);
+    let dir = scratch("outputs", name);
     let base =
         [("end_time", format!("end_time = {end:e}")), ("output_interval", format!("output_interval = {interval:e}"))];
     let coarse = shipped_case(name, &base);
@@ -63,7 +38,7 @@ fn assert_output_invariant(name: &str, end: f64, interval: f64, extra: &[(&str, 
     let mut fine = shipped_case(name, &fine_edits);
     for key in ["positions", "contacts"] {
         if fine.lines().any(|l| l.starts_with(key)) {
-            fine = shipped_case_text(&fine, key, format!("{key} = true"));
+            fine = replace_lines(&fine, key, &format!("{key} = true"));
         } else if fine.contains("[output]") {
             fine = fine.replacen("[output]", &format!("[output]\n{key} = true"), 1);
         } else {

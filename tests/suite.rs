@@ -5,6 +5,7 @@
 //!     cargo test --release --test suite [module::test name filter]
 
 mod bad_input;
+mod checkpoints;
 mod common;
 mod contact_energy;
 mod coupling;

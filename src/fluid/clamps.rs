@@ -147,6 +147,27 @@ impl ClampCounter {
     }
 }
 
+impl Persist for ClampCounter {
+    fn save(&self, out: &mut Encoder) {
+        out.section("clamps");
+        let times: Vec<u64> = self.times.iter().map(|t| t.load(Ordering::Relaxed)).collect();
+        out.values(&times);
+        out.values(&self.fluid_steps);
+        out.values(&self.at_step_start);
+    }
+
+    fn restore(&mut self, input: &mut Decoder) -> Result<(), StateError> {
+        input.section("clamps")?;
+        let mut times = [0u64; CLAMPS];
+        input.values_exact(&mut times, "clamp counts")?;
+        for (counter, t) in self.times.iter().zip(times) {
+            counter.store(t, Ordering::Relaxed);
+        }
+        input.values_exact(&mut self.fluid_steps, "clamp counts")?;
+        input.values_exact(&mut self.at_step_start, "clamp counts")
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -173,26 +194,5 @@ mod tests {
         assert!(ClampCounts::default().warning().is_none());
         let warning = counts.warning().expect("a warning");
         assert!(warning.contains("in the projection in 1 fluid steps (4 times)"), "{warning}");
-    }
-}
-
-impl Persist for ClampCounter {
-    fn save(&self, out: &mut Encoder) {
-        out.section("clamps");
-        let times: Vec<u64> = self.times.iter().map(|t| t.load(Ordering::Relaxed)).collect();
-        out.values(&times);
-        out.values(&self.fluid_steps);
-        out.values(&self.at_step_start);
-    }
-
-    fn restore(&mut self, input: &mut Decoder) -> Result<(), StateError> {
-        input.section("clamps")?;
-        let mut times = [0u64; CLAMPS];
-        input.values_exact(&mut times, "clamp counts")?;
-        for (counter, t) in self.times.iter().zip(times) {
-            counter.store(t, Ordering::Relaxed);
-        }
-        input.values_exact(&mut self.fluid_steps, "clamp counts")?;
-        input.values_exact(&mut self.at_step_start, "clamp counts")
     }
 }

@@ -334,6 +334,27 @@ impl CgSolver {
     }
 }
 
+impl Persist for SolveStats {
+    fn save(&self, out: &mut Encoder) {
+        out.value(self.solves);
+        out.value(self.iterations);
+        out.value(self.last_iterations as u64);
+        out.value(self.max_iterations as u64);
+        out.value(self.last_residual);
+        out.value(self.worst_residual);
+    }
+
+    fn restore(&mut self, input: &mut Decoder) -> Result<(), StateError> {
+        self.solves = input.value()?;
+        self.iterations = input.value()?;
+        self.last_iterations = input.value::<u64>()? as usize;
+        self.max_iterations = input.value::<u64>()? as usize;
+        self.last_residual = input.value()?;
+        self.worst_residual = input.value()?;
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -392,26 +413,5 @@ mod tests {
         let err = failing.solve(&a, &b, &mut x, Par::Seq).expect_err("three iterations cannot do");
         assert_eq!(err.history.len(), 3);
         assert!(err.to_string().contains("no convergence"));
-    }
-}
-
-impl Persist for SolveStats {
-    fn save(&self, out: &mut Encoder) {
-        out.value(self.solves);
-        out.value(self.iterations);
-        out.value(self.last_iterations as u64);
-        out.value(self.max_iterations as u64);
-        out.value(self.last_residual);
-        out.value(self.worst_residual);
-    }
-
-    fn restore(&mut self, input: &mut Decoder) -> Result<(), StateError> {
-        self.solves = input.value()?;
-        self.iterations = input.value()?;
-        self.last_iterations = input.value::<u64>()? as usize;
-        self.max_iterations = input.value::<u64>()? as usize;
-        self.last_residual = input.value()?;
-        self.worst_residual = input.value()?;
-        Ok(())
     }
 }

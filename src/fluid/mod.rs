@@ -447,48 +447,6 @@ impl Fluid {
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// In a uniform shear u = (gamma z, 0, 0) plus a solid-body rotation
-    /// about z, u += Omega (-y, x, 0), the fluid spin is (0, gamma / 2, Omega)
-    /// everywhere away from the walls (to round-off: the fields are linear).
-    #[test]
-    fn spin_is_half_the_vorticity_of_linear_flows() {
-        let grid = Grid {
-            origin: Vec3::zeros(),
-            cells: [6, 6, 6],
-            spacing: Vec3::new(1e-3, 1e-3, 1e-3),
-            faces: [[FluidFace::Wall; 2]; 3],
-        };
-        let settings = FluidSettings {
-            density: 1000.0,
-            viscosity: 1e-3,
-            drag: DragLaw::Stokes,
-            time_step: 1e-3,
-            tolerance: 1e-10,
-            max_iterations: 100,
-            inertia: false,
-            warm_start: true,
-            self_correction: false,
-            drag_porosity: DragPorosity::Cell,
-            medium_resistance: 0.0,
-            inflow_pressure: None,
-        };
-        let mut fluid = Fluid::new(grid, settings, &mut Particles::default(), &[]).expect("fluid");
-        let (gamma, omega) = (3.0, 5.0);
-        for a in 0..3 {
-            for n in 0..fluid.velocity[a].len() {
-                let x = fluid.grid.node_position(Lattice::Faces(a), n);
-                fluid.velocity[a][n] = [gamma * x.z - omega * x.y, omega * x.x, 0.0][a];
-            }
-        }
-        let spin = fluid.spin_at(&Vec3::new(2.6e-3, 3.1e-3, 2.9e-3));
-        assert!((spin - Vec3::new(0.0, 0.5 * gamma, omega)).norm() < 1e-9, "{spin:?}");
-    }
-}
-
 impl Persist for Fluid {
     /// The fields and everything booked between exchanges; the grid's
     /// matrices and the self-mobility come from the case. The inflow faces'
@@ -591,5 +549,47 @@ impl Persist for Fluid {
         let [porosity, drag, momentum, pressure] = stages;
         self.counters = FluidCounters { porosity, drag, momentum, pressure };
         self.clamps.restore(input)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// In a uniform shear u = (gamma z, 0, 0) plus a solid-body rotation
+    /// about z, u += Omega (-y, x, 0), the fluid spin is (0, gamma / 2, Omega)
+    /// everywhere away from the walls (to round-off: the fields are linear).
+    #[test]
+    fn spin_is_half_the_vorticity_of_linear_flows() {
+        let grid = Grid {
+            origin: Vec3::zeros(),
+            cells: [6, 6, 6],
+            spacing: Vec3::new(1e-3, 1e-3, 1e-3),
+            faces: [[FluidFace::Wall; 2]; 3],
+        };
+        let settings = FluidSettings {
+            density: 1000.0,
+            viscosity: 1e-3,
+            drag: DragLaw::Stokes,
+            time_step: 1e-3,
+            tolerance: 1e-10,
+            max_iterations: 100,
+            inertia: false,
+            warm_start: true,
+            self_correction: false,
+            drag_porosity: DragPorosity::Cell,
+            medium_resistance: 0.0,
+            inflow_pressure: None,
+        };
+        let mut fluid = Fluid::new(grid, settings, &mut Particles::default(), &[]).expect("fluid");
+        let (gamma, omega) = (3.0, 5.0);
+        for a in 0..3 {
+            for n in 0..fluid.velocity[a].len() {
+                let x = fluid.grid.node_position(Lattice::Faces(a), n);
+                fluid.velocity[a][n] = [gamma * x.z - omega * x.y, omega * x.x, 0.0][a];
+            }
+        }
+        let spin = fluid.spin_at(&Vec3::new(2.6e-3, 3.1e-3, 2.9e-3));
+        assert!((spin - Vec3::new(0.0, 0.5 * gamma, omega)).norm() < 1e-9, "{spin:?}");
     }
 }

@@ -89,7 +89,8 @@ impl FieldsWriter {
     /// Reopens the `fields.nc` of a run in `dir`, cut back to its first
     /// `slices` time slices, to append to. NetCDF cannot shorten a
     /// dimension, so the slices are copied into a new file with the same
-    /// layout and attributes, which then replaces the old one.
+    /// layout and attributes, which then replaces the old one (the old one
+    /// stays whole until then).
     pub fn reopen(dir: &Path, case: &Case, sim: &Simulation, slices: usize) -> Result<FieldsWriter, OutputError> {
         let path = dir.join(FIELDS_FILE);
         let partial = dir.join(format!("{FIELDS_FILE}.partial"));
@@ -124,10 +125,10 @@ impl FieldsWriter {
             target.put_values(&values, (start.as_slice(), count.as_slice())).map_err(fail)?;
         }
         file.sync().map_err(fail)?;
-        file.close().map_err(fail)?;
         drop(old);
+        // The open file is renamed, not reopened: it stays the same file,
+        // and netcdf-c's append mode probes attributes with HDF5 messages.
         std::fs::rename(&partial, &path).map_err(|e| super::io_error(&path, e))?;
-        let file = netcdf::append(&path).map_err(fail)?;
         Ok(FieldsWriter { file, path, slices, coupled })
     }
 
