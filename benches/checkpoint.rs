@@ -70,7 +70,7 @@ fn main() {
             bytes = size;
             let mut fresh = Simulation::new(&case, RunOptions::default()).expect("valid start");
             let clock = Instant::now();
-            Checkpoint::read(&path).expect("read").restore(&mut fresh).expect("restore");
+            Checkpoint::read(&path).expect("read").restore(&mut fresh, None).expect("restore");
             reads.push(clock.elapsed().as_secs_f64());
             let (mut a, mut b) = (sedem::persist::Encoder::new(), sedem::persist::Encoder::new());
             sim.save(&mut a);

@@ -63,6 +63,8 @@ pub struct RunPosition {
     pub field_slices: Option<u64>,
     /// Each earlier resume: simulated time (s) and steps it resumed at.
     pub resumes: Vec<(f64, u64)>,
+    /// Checkpoints written before this one (over every resume).
+    pub checkpoints_written: u64,
 }
 
 /// Options of the command line that change the trajectory, kept so that a
@@ -115,6 +117,8 @@ pub struct Checkpoint {
     pub steps: u64,
     /// The run loop and its outputs.
     pub position: RunPosition,
+    /// Newer checkpoint files that could not be used (see [`Self::newest`]).
+    pub passed_over: Vec<PathBuf>,
     payload: Vec<u8>,
     state_at: usize,
 }
@@ -134,6 +138,7 @@ fn encode_position(out: &mut Encoder, position: &RunPosition) {
     let (times, steps): (Vec<f64>, Vec<u64>) = position.resumes.iter().copied().unzip();
     out.values(&times);
     out.values(&steps);
+    out.value(position.checkpoints_written);
 }
 
 fn decode_position(input: &mut Decoder) -> Result<RunPosition, StateError> {
@@ -150,6 +155,7 @@ fn decode_position(input: &mut Decoder) -> Result<RunPosition, StateError> {
     let field_slices = input.option()?;
     let times: Vec<f64> = input.values()?;
     let steps: Vec<u64> = input.values()?;
+    let checkpoints_written = input.value()?;
     Ok(RunPosition {
         next_output,
         recorded,
@@ -158,6 +164,7 @@ fn decode_position(input: &mut Decoder) -> Result<RunPosition, StateError> {
         files,
         field_slices,
         resumes: times.into_iter().zip(steps).collect(),
+        checkpoints_written,
     })
 }
 
@@ -194,17 +201,20 @@ pub fn write(
     let payload = out.into_bytes();
 
     let temporary = folder.join(".checkpoint.partial");
-    let path = folder.join(format!("checkpoint-{:012}.sedem", sim.steps()));
+    // Twenty digits hold any step count, so the names sort as the steps.
+    let path = folder.join(format!("checkpoint-{:020}.sedem", sim.steps()));
     let mut file = File::create(&temporary).map_err(|e| fail(&temporary, e))?;
     let mut header = Vec::with_capacity(HEADER_BYTES);
     header.extend_from_slice(&MAGIC);
     header.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
     header.extend_from_slice(&(payload.len() as u64).to_le_bytes());
     header.extend_from_slice(&crc32fast::hash(&payload).to_le_bytes());
-    file.write_all(&header).map_err(|e| fail(&temporary, e))?;
-    file.write_all(&payload).map_err(|e| fail(&temporary, e))?;
-    file.sync_all().map_err(|e| fail(&temporary, e))?;
+    let written = file.write_all(&header).and_then(|()| file.write_all(&payload)).and_then(|()| file.sync_all());
     drop(file);
+    if let Err(e) = written {
+        let _ = std::fs::remove_file(&temporary);
+        return Err(fail(&temporary, e));
+    }
     std::fs::rename(&temporary, &path).map_err(|e| fail(&path, e))?;
     File::open(&folder).and_then(|f| f.sync_all()).map_err(|e| fail(&folder, e))?;
     for old in listed(&folder).into_iter().skip(KEEP) {
@@ -233,7 +243,7 @@ impl Checkpoint {
     /// Reads and checks one checkpoint file.
     pub fn read(path: &Path) -> Result<Checkpoint, CheckpointError> {
         let fail = |message: String| CheckpointError { path: path.to_path_buf(), message };
-        let bytes = std::fs::read(path).map_err(|e| fail(format!("cannot read it: {e}")))?;
+        let mut bytes = std::fs::read(path).map_err(|e| fail(format!("cannot read it: {e}")))?;
         if bytes.len() < HEADER_BYTES || bytes[..8] != MAGIC {
             return Err(fail("not a sedem checkpoint (no header)".into()));
         }
@@ -248,7 +258,8 @@ impl Checkpoint {
         }
         let length = word(12..20);
         let crc = word(20..24) as u32;
-        let payload = bytes[HEADER_BYTES..].to_vec();
+        bytes.drain(..HEADER_BYTES);
+        let payload = bytes;
         if payload.len() as u64 != length {
             return Err(fail(format!(
                 "truncated: {} of its {length} bytes are there; resume from an older checkpoint, or run again",
@@ -275,6 +286,9 @@ impl Checkpoint {
         let ((sedem_version, case_name, case_text, case_crc), options, [end_time, time], steps, position) =
             decoded.map_err(|e| fail(format!("unreadable: {e}")))?;
         let state_at = payload.len() - input.remaining();
+        if crc32fast::hash(case_text.as_bytes()) != case_crc {
+            return Err(fail("corrupt: the stored case does not match its checksum".into()));
+        }
         if sedem_version != env!("CARGO_PKG_VERSION") {
             return Err(fail(format!(
                 "written by sedem {sedem_version}; this is sedem {}: resume with sedem {sedem_version}",
@@ -292,6 +306,7 @@ impl Checkpoint {
             time,
             steps,
             position,
+            passed_over: Vec::new(),
             payload,
             state_at,
         })
@@ -312,17 +327,18 @@ impl Checkpoint {
             return Err(CheckpointError {
                 path: folder,
                 message: "the run folder holds no checkpoint: the run stopped before its first one; start it \
-                          anew with --force"
+                          anew (`sedem run CASE --force`, without --resume)"
                     .into(),
             });
         }
         let mut problems = Vec::new();
         for file in &files {
             match Checkpoint::read(file) {
-                Ok(checkpoint) => {
+                Ok(mut checkpoint) => {
                     for problem in &problems {
                         eprintln!("warning: passed over a newer {problem}");
                     }
+                    checkpoint.passed_over = files.iter().take_while(|f| *f != file).cloned().collect();
                     return Ok(checkpoint);
                 }
                 Err(e) => problems.push(e.to_string()),
@@ -339,10 +355,16 @@ impl Checkpoint {
         })
     }
 
-    /// Restores the stored state into `sim`, built from the same case.
-    pub fn restore(&self, sim: &mut Simulation) -> Result<(), CheckpointError> {
+    /// Restores the stored state into `sim`, built from the same case, or
+    /// with `changed` from that case changed (a forced resume: see
+    /// [`Simulation::restore_under`]).
+    pub fn restore(&self, sim: &mut Simulation, changed: Option<&Case>) -> Result<(), CheckpointError> {
         let mut input = Decoder::new(&self.payload[self.state_at..]);
-        let restored = sim.restore(&mut input).and_then(|()| {
+        let restored = match changed {
+            Some(case) => sim.restore_under(case, &mut input),
+            None => sim.restore(&mut input),
+        };
+        let restored = restored.and_then(|()| {
             if input.finished() { Ok(()) } else { Err(StateError("bytes are left over after the state".into())) }
         });
         restored.map_err(|e| CheckpointError {
@@ -355,19 +377,44 @@ impl Checkpoint {
     pub fn size(&self) -> usize {
         HEADER_BYTES + self.payload.len()
     }
+
+    /// Renames the newer files that could not be used to `*.corrupt`, out
+    /// of the checkpoints a later resume or the pruning counts, and kept
+    /// for inspection.
+    pub fn set_aside_passed_over(&self) -> Result<(), CheckpointError> {
+        for file in &self.passed_over {
+            let aside = file.with_extension("sedem.corrupt");
+            std::fs::rename(file, &aside).map_err(|e| CheckpointError {
+                path: file.clone(),
+                message: format!("cannot set the unusable checkpoint aside: {e}"),
+            })?;
+        }
+        Ok(())
+    }
 }
 
-/// The case a resumed run is built from, and the end time (s) it runs
-/// to: the stored case, to the end time of `given` (the case file named on
-/// the command line) or else the stored run's. Any other difference from
-/// `given` is refused, naming the keys, unless `force`, which takes the
-/// given case as it is. The stored case keeps its own end time for the
-/// build: the automatic steps follow it.
-pub fn case_to_resume(checkpoint: &Checkpoint, given: Option<&Case>, force: bool) -> Result<(Case, f64), CaseError> {
+/// What a resumed run is built from.
+#[derive(Debug, Clone)]
+pub struct Resumed {
+    /// The case: the stored one, or under `--force` the changed one.
+    pub case: Case,
+    /// The end time it runs to, s.
+    pub end: f64,
+    /// Whether the case differs from the stored one (a forced resume).
+    pub changed: bool,
+}
+
+/// What a resumed run is built from: the stored case, to the end time of
+/// `given` (the case file named on the command line) or else the stored
+/// run's. Any other difference from `given` is refused, naming the keys,
+/// unless `force`, which takes the given case as it is. The stored case
+/// keeps its own end time for the build: the automatic steps follow it.
+pub fn case_to_resume(checkpoint: &Checkpoint, given: Option<&Case>, force: bool) -> Result<Resumed, CaseError> {
     let stored = checkpoint.case().map_err(|e| CaseError::new("case", e.message, "start the run anew"))?;
-    let Some(given) = given else { return Ok((stored, checkpoint.end_time)) };
+    let Some(given) = given else { return Ok(Resumed { case: stored, end: checkpoint.end_time, changed: false }) };
     let end = given.file.run.end_time;
-    if end < checkpoint.time {
+    // A fixed step may pass the end time it stops at.
+    if end < checkpoint.time && end < checkpoint.end_time {
         return Err(CaseError::new(
             "run.end_time",
             format!("{end} s is before the checkpoint at {:.9e} s", checkpoint.time),
@@ -375,22 +422,27 @@ pub fn case_to_resume(checkpoint: &Checkpoint, given: Option<&Case>, force: bool
         ));
     }
     let changed = changed_keys(&stored.source, &given.source);
+    if changed.is_empty() {
+        return Ok(Resumed { case: stored, end, changed: false });
+    }
     if force {
-        return Ok((given.clone(), end));
+        return Ok(Resumed { case: given.clone(), end, changed: true });
     }
-    if !changed.is_empty() {
-        return Err(CaseError::new(
-            changed.join(", "),
-            "the case differs from the one the checkpoint was written for (only run.end_time may change)",
-            "restore those keys, or pass --force to resume with the changed case (the run is then no longer \
-             one run of one case)",
-        ));
-    }
-    Ok((stored, end))
+    Err(CaseError::new(
+        changed.join(", "),
+        "the case differs from the one the checkpoint was written for (only run.end_time and \
+         output.checkpoint_interval may change)",
+        "restore those keys, or pass --force to resume with the changed case (the run is then no longer one \
+         run of one case)",
+    ))
 }
 
+/// The keys a resume may change without `--force`: neither the trajectory
+/// nor the set of output files depends on them.
+const FREE_KEYS: [&str; 2] = ["run.end_time", "output.checkpoint_interval"];
+
 /// The dotted keys whose values differ between two case texts (both
-/// valid TOML), `run.end_time` left out.
+/// valid TOML), the [`FREE_KEYS`] left out.
 pub fn changed_keys(stored: &str, given: &str) -> Vec<String> {
     let flat = |text: &str| {
         let mut keys = BTreeMap::new();
@@ -400,8 +452,12 @@ pub fn changed_keys(stored: &str, given: &str) -> Vec<String> {
         keys
     };
     let (a, b) = (flat(stored), flat(given));
-    let mut changed: Vec<String> =
-        a.keys().chain(b.keys()).filter(|k| a.get(*k) != b.get(*k) && k.as_str() != "run.end_time").cloned().collect();
+    let mut changed: Vec<String> = a
+        .keys()
+        .chain(b.keys())
+        .filter(|k| a.get(*k) != b.get(*k) && !FREE_KEYS.contains(&k.as_str()))
+        .cloned()
+        .collect();
     changed.sort();
     changed.dedup();
     changed

@@ -130,21 +130,24 @@ fn main() -> ExitCode {
             };
             let dir = out.unwrap_or_else(|| PathBuf::from("out").join(&case.name));
             let particles = estimated_particles(&case);
-            let what = if resume { What::Resume(Some(case)) } else { What::Run(case) };
+            let what = if resume {
+                match newest_checkpoint(&dir) {
+                    Ok(checkpoint) => What::Resume(checkpoint, Some(case)),
+                    Err(code) => return code,
+                }
+            } else {
+                What::Run(case)
+            };
             run_command(what, RunFlags { dir, force, dt, no_coupling, particles, common })
         }
         Command::Resume { dir, common } => {
-            let particles = match Checkpoint::newest(&dir).and_then(|c| c.case()) {
-                Ok(case) => estimated_particles(&case),
-                Err(e) => {
-                    eprintln!("{e}");
-                    return ExitCode::from(2);
-                }
+            let checkpoint = match newest_checkpoint(&dir) {
+                Ok(c) => c,
+                Err(code) => return code,
             };
-            run_command(
-                What::Resume(None),
-                RunFlags { dir, force: false, dt: None, no_coupling: false, particles, common },
-            )
+            let particles = checkpoint.case().map_or(0, |case| estimated_particles(&case));
+            let flags = RunFlags { dir, force: false, dt: None, no_coupling: false, particles, common };
+            run_command(What::Resume(checkpoint, None), flags)
         }
         Command::Check { case } => check_command(case),
         Command::Verify { which: Verification::Column { dt, sweep } } => verify_column(dt, sweep),
@@ -164,7 +167,15 @@ fn load(path: &std::path::Path) -> Result<Case, ExitCode> {
 /// file given on the command line, if any).
 enum What {
     Run(Case),
-    Resume(Option<Case>),
+    Resume(Box<Checkpoint>, Option<Case>),
+}
+
+/// The newest valid checkpoint in the run folder `dir` (exit code 2 if none).
+fn newest_checkpoint(dir: &std::path::Path) -> Result<Box<Checkpoint>, ExitCode> {
+    Checkpoint::newest(dir).map(Box::new).map_err(|e| {
+        eprintln!("{e}");
+        ExitCode::from(2)
+    })
 }
 
 /// Command-line settings of `sedem run` and `sedem resume`.
@@ -189,12 +200,13 @@ fn run_command(what: What, flags: RunFlags) -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    let checkpoint_wall = match common.checkpoint_wall {
-        Some(m) if !(m.is_finite() && m > 0.0) => {
-            eprintln!("--checkpoint-wall must be a positive number of minutes, got {m}");
+    let checkpoint_wall = match common.checkpoint_wall.map(|m| (m, Duration::try_from_secs_f64(60.0 * m))) {
+        Some((m, Ok(wall))) if m > 0.0 => Some(wall),
+        Some((m, _)) => {
+            eprintln!("--checkpoint-wall must be a positive number of minutes (below 1e17), got {m}");
             return ExitCode::from(2);
         }
-        m => m.map(|m| Duration::from_secs_f64(60.0 * m)),
+        None => None,
     };
     let settings = RunSettings {
         out_dir: dir,
@@ -215,8 +227,8 @@ fn run_command(what: What, flags: RunFlags) -> ExitCode {
     }
     let (name, result) = match &what {
         What::Run(case) => (case.name.clone(), pool.install(|| run::run(case, &settings))),
-        What::Resume(case) => {
-            (settings.out_dir.display().to_string(), pool.install(|| run::resume(case.as_ref(), &settings)))
+        What::Resume(checkpoint, case) => {
+            (settings.out_dir.display().to_string(), pool.install(|| run::resume(checkpoint, case.as_ref(), &settings)))
         }
     };
     match result {
@@ -249,12 +261,16 @@ fn run_command(what: What, flags: RunFlags) -> ExitCode {
             eprintln!("{e}");
             ExitCode::from(2)
         }
-        Err(e @ RunError::Blowup(_)) => {
-            eprintln!(
-                "{e}\noutputs up to the failure are in {0}; the state at the output before it is their newest \
-                 checkpoint (resume from it with `sedem run CASE --resume --force` after changing the case)",
-                settings.out_dir.display()
-            );
+        Err(e @ RunError::Blowup(_, good)) => {
+            eprintln!("{e}\noutputs up to the failure are in {}", settings.out_dir.display());
+            if let Some(t) = good {
+                eprintln!(
+                    "the state at t = {t:.6e} s, the last output before the failure, is the newest checkpoint: \
+                     change the case (a smaller run.time_step, a stiffer material.modulus) and continue from it \
+                     with `sedem run CASE --out {} --resume --force`",
+                    settings.out_dir.display()
+                );
+            }
             ExitCode::from(3)
         }
     }

@@ -261,6 +261,45 @@ impl NeighborList {
     }
 }
 
+impl NeighborList {
+    /// Checks that a restored list is one the build could have made: every
+    /// index within its arrays, so that no lookup goes out of bounds.
+    fn check_structure(&self) -> Result<(), StateError> {
+        let slots = self.later.len();
+        let fail = || Err(StateError("the stored neighbour list is inconsistent".into()));
+        if self.offsets.len() != slots + 1
+            || self.pair_starts.len() != slots + 1
+            || self.wall_mask.len() != slots
+            || self.reference.len() != slots
+            || self.offsets.first() != Some(&0)
+            || self.pair_starts.first() != Some(&0)
+            || self.offsets.last().map(|&o| o as usize) != Some(self.neighbors.len())
+            || self.offsets.windows(2).any(|w| w[0] > w[1])
+            || self.pair_starts.windows(2).any(|w| w[0] > w[1])
+        {
+            return fail();
+        }
+        for i in 0..slots {
+            let (start, later, end) = (self.offsets[i], self.later[i], self.offsets[i + 1]);
+            if later < start || later > end || self.pair_starts[i + 1] - self.pair_starts[i] != end - later {
+                return fail();
+            }
+        }
+        let in_range = |v: &[u32]| v.iter().all(|&j| (j as usize) < slots);
+        let pairs = self.pair_count();
+        if !in_range(&self.neighbors)
+            || !in_range(&self.near_walls)
+            || self.pair_first.len() != pairs
+            || self.pair_second.len() != pairs
+            || !in_range(&self.pair_first)
+            || !in_range(&self.pair_second)
+        {
+            return fail();
+        }
+        Ok(())
+    }
+}
+
 impl Persist for NeighborList {
     fn save(&self, out: &mut Encoder) {
         out.section("neighbors");
@@ -289,7 +328,7 @@ impl Persist for NeighborList {
         input.values_into(&mut self.near_walls)?;
         input.values_into(&mut self.reference)?;
         self.builds = input.value()?;
-        Ok(())
+        self.check_structure()
     }
 }
 
@@ -355,5 +394,28 @@ mod tests {
         }
         assert_eq!(list.pair_first.len(), list.pair_count());
         assert!(wrapped > 0, "the test must cover pairs through the periodic faces");
+
+        // The list comes back from its encoding as it was; one index out of
+        // range, or the half list cut short, is refused.
+        let save = |list: &NeighborList| {
+            let mut out = Encoder::new();
+            list.save(&mut out);
+            out.into_bytes()
+        };
+        let restored = |bytes: &[u8]| {
+            let mut fresh = NeighborList::new(&domain, 0.1, skin);
+            fresh.restore(&mut Decoder::new(bytes)).map(|()| fresh)
+        };
+        let back = restored(&save(&list)).expect("a sound list");
+        assert!(back.neighbors == list.neighbors && back.pair_second == list.pair_second && back.builds == 1);
+        let mut bad = list.clone();
+        bad.neighbors[3] = p.len() as u32;
+        assert!(restored(&save(&bad)).is_err(), "a neighbour index out of range");
+        let mut bad = list.clone();
+        bad.pair_first.pop();
+        assert!(restored(&save(&bad)).is_err(), "a half list cut short");
+        let mut bad = list.clone();
+        *bad.offsets.last_mut().expect("offsets") += 1;
+        assert!(restored(&save(&bad)).is_err(), "offsets past the neighbours");
     }
 }

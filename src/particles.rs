@@ -244,6 +244,67 @@ impl Particles {
         self.permute(&order);
     }
 
+    /// Checks that every array has one entry per particle, or none where
+    /// it is optional (coupling, rotation), so that no loop reads past one.
+    fn check_lengths(&self) -> Result<(), StateError> {
+        let n = self.len();
+        let required = [
+            self.material.len(),
+            self.radius.len(),
+            self.mass.len(),
+            self.inv_mass.len(),
+            self.speed.len(),
+            self.relaxation_time.len(),
+            self.first_contact.len(),
+            self.position.len(),
+            self.position_low.len(),
+            self.velocity.len(),
+            self.force.len(),
+        ];
+        let coupling = [
+            self.fluid_velocity.len(),
+            self.fluid_acceleration.len(),
+            self.drag_impulse.len(),
+            self.interval_start_velocity.len(),
+            self.drag_factor.len(),
+            self.held.len(),
+        ];
+        let rotation = [self.angular_velocity.len(), self.torque.len(), self.inv_inertia.len()];
+        let optional = |group: &[usize]| group.iter().all(|&m| m == n) || group.iter().all(|&m| m == 0);
+        let spin_ok = self.fluid_spin.is_empty() || (self.fluid_spin.len() == n && self.rotates() && self.coupled());
+        if required.iter().any(|&m| m != n)
+            || !optional(&coupling)
+            || !optional(&rotation)
+            || !spin_ok
+            || self.wall_contacts.len() != n * self.wall_count
+        {
+            return Err(StateError("the stored particle arrays differ in length".into()));
+        }
+        Ok(())
+    }
+
+    /// Gives a restored state the arrays that `rotates` (the contact laws
+    /// apply torques) and `wall_history` (walls with contact history, if
+    /// any) ask for, and recomputes the inverse inertias from the masses:
+    /// a state resumed under changed laws or materials.
+    pub fn conform(&mut self, rotates: bool, wall_history: Option<usize>) {
+        if rotates && !self.rotates() {
+            self.enable_rotation(vec![Vec3::zeros(); self.len()]);
+        } else if self.rotates() {
+            self.inv_inertia = (0..self.len()).map(|k| self.inv_inertia_of(k)).collect();
+        }
+        match wall_history {
+            Some(walls) if walls != self.wall_count || self.wall_contacts.len() != walls * self.len() => {
+                self.enable_wall_history(walls);
+            }
+            Some(_) => {}
+            None => {
+                self.wall_contacts.clear();
+                self.wall_count = 0;
+            }
+        }
+    }
+
     /// Slot of each id: `slot_of[id] = slot` (ids of lost particles map to None).
     pub fn slots_by_id(&self, id_count: usize) -> Vec<Option<usize>> {
         let mut slots = vec![None; id_count];
@@ -311,11 +372,43 @@ impl Persist for Particles {
         input.values_into(&mut self.fluid_spin)?;
         input.values_into(&mut self.wall_contacts)?;
         self.wall_count = input.value::<u64>()? as usize;
-        let n = self.len();
-        let per_particle = [self.material.len(), self.radius.len(), self.position.len(), self.velocity.len()];
-        if per_particle.iter().any(|&m| m != n) || self.wall_contacts.len() != n * self.wall_count {
-            return Err(StateError("the stored particle arrays differ in length".into()));
+        self.check_lengths()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Particles come back from their encoding bit for bit; arrays of
+    /// another length than the particles' are refused, not read past.
+    #[test]
+    fn a_restored_state_is_the_saved_one_and_short_arrays_are_refused() {
+        let mut p = Particles::default();
+        p.push(0, 1e-4, 2500.0, Vec3::new(1e-3, 2e-3, 3e-3), Vec3::new(0.0, 0.0, -1e-2));
+        p.push(1, 2e-4, 1000.0, Vec3::new(4e-3, 2e-3, 3e-3), Vec3::zeros());
+        p.enable_rotation(vec![Vec3::new(1.0, 0.0, 0.0); 2]);
+        p.enable_wall_history(3);
+        p.enable_coupling();
+        let save = |p: &Particles| {
+            let mut out = Encoder::new();
+            p.save(&mut out);
+            out.into_bytes()
+        };
+        let restore = |bytes: &[u8]| {
+            let mut fresh = Particles::default();
+            fresh.restore(&mut Decoder::new(bytes)).map(|()| fresh)
+        };
+        assert_eq!(save(&restore(&save(&p)).expect("a sound state")), save(&p));
+        for cut in 0..4 {
+            let mut bad = p.clone();
+            match cut {
+                0 => drop(bad.mass.pop()),
+                1 => drop(bad.drag_factor.pop()),
+                2 => drop(bad.torque.pop()),
+                _ => drop(bad.wall_contacts.pop()),
+            }
+            assert!(restore(&save(&bad)).is_err(), "array {cut} one short");
         }
-        Ok(())
     }
 }

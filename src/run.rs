@@ -5,7 +5,7 @@
 //! its newest checkpoint, bit for bit as if it had never stopped.
 
 use crate::case::{Case, CaseError, OutputSpec};
-use crate::checkpoint::{self, Checkpoint, CheckpointError, RunPosition, StoredOptions};
+use crate::checkpoint::{self, Checkpoint, CheckpointError, Resumed, RunPosition, StoredOptions};
 use crate::diagnostics::{self, Snapshot};
 use crate::layer::LayerDiagnostics;
 use crate::output::{
@@ -48,8 +48,10 @@ pub enum RunError {
     Output(OutputError),
     /// No checkpoint can be written or resumed from (exit code 2).
     Checkpoint(CheckpointError),
-    /// The simulation blew up (exit code 3); outputs up to then are kept.
-    Blowup(Blowup),
+    /// The simulation blew up (exit code 3); outputs up to then are kept,
+    /// and the state at the last output before it is checkpointed (the
+    /// checkpoint's time, s; None when there is none).
+    Blowup(Blowup, Option<f64>),
     /// The user interrupted the run (exit code 130) at this time, s;
     /// outputs up to then are complete.
     Interrupted(f64),
@@ -61,7 +63,7 @@ impl std::fmt::Display for RunError {
             RunError::Case(e) => e.fmt(f),
             RunError::Output(e) => e.fmt(f),
             RunError::Checkpoint(e) => e.fmt(f),
-            RunError::Blowup(e) => e.fmt(f),
+            RunError::Blowup(e, _) => e.fmt(f),
             RunError::Interrupted(t) => write!(f, "interrupted at t = {t:.6e} s"),
         }
     }
@@ -157,18 +159,37 @@ impl Outputs {
         if let Some(slices) = position.field_slices {
             FieldsWriter::check_slices(dir, slices as usize)?;
         }
-        let series = SeriesWriter::reopen(dir, &position.files, position.initial_energy)?;
-        let layer = match position.files.iter().find(|(name, _)| name == "layer.csv") {
-            Some((_, length)) => {
-                let fields = match position.field_slices {
-                    Some(slices) => Some(FieldsWriter::reopen(dir, case, sim, slices as usize)?),
-                    None => None,
-                };
-                let last = sim.measure_layer().map(|state| state.diagnostics);
-                Some(LayerOutput { series: LayerSeries::reopen(dir, *length)?, fields, last })
-            }
+        // The NetCDF copy is made first: it is the step that can fail on a
+        // sound folder, and until it is put in place nothing is cut.
+        let mut fields = match position.field_slices {
+            Some(slices) => Some(FieldsWriter::reopen(dir, case, sim, slices as usize)?),
             None => None,
         };
+        let csv = (|| -> Result<_, OutputError> {
+            let series = SeriesWriter::reopen(dir, &position.files, position.initial_energy)?;
+            let layer = match position.files.iter().find(|(name, _)| name == "layer.csv") {
+                Some((_, length)) => Some(LayerSeries::reopen(dir, *length)?),
+                None => None,
+            };
+            Ok((series, layer))
+        })();
+        let (series, layer_series) = match csv {
+            Ok(files) => files,
+            Err(e) => {
+                if let Some(fields) = fields {
+                    fields.abandon();
+                }
+                return Err(e);
+            }
+        };
+        if let Some(fields) = &mut fields {
+            fields.replace_old()?;
+        }
+        let layer = layer_series.map(|series| LayerOutput {
+            series,
+            fields,
+            last: sim.measure_layer().map(|state| state.diagnostics),
+        });
         Ok(Outputs { series, layer })
     }
 
@@ -187,7 +208,10 @@ impl Outputs {
         let mut slices = None;
         if let Some(layer) = &mut self.layer {
             files.push(layer.series.sync()?);
-            slices = layer.fields.as_ref().map(|f| f.slices() as u64);
+            if let Some(fields) = &mut layer.fields {
+                fields.sync_to_disk()?;
+                slices = Some(fields.slices() as u64);
+            }
         }
         Ok((files, slices))
     }
@@ -198,6 +222,9 @@ impl Outputs {
 struct Runner<'a> {
     case: &'a Case,
     dir: PathBuf,
+    /// Held while the run goes on, so that no second run or resume takes
+    /// the folder meanwhile.
+    _lock: RunLock,
     options: StoredOptions,
     sim: Simulation,
     outputs: Outputs,
@@ -219,6 +246,7 @@ struct Runner<'a> {
 /// Runs a case to its end time (or until `settings.interrupt` is set).
 pub fn run(case: &Case, settings: &RunSettings) -> Result<RunReport, RunError> {
     let sim = Simulation::new(case, settings.options)?;
+    let lock = RunLock::take(&settings.out_dir)?;
     output::prepare_folder(&settings.out_dir, settings.force)?;
     let mut outputs = Outputs::create(&settings.out_dir, case, &sim, settings.force)?;
     let last = diagnostics::measure(&sim);
@@ -226,6 +254,7 @@ pub fn run(case: &Case, settings: &RunSettings) -> Result<RunReport, RunError> {
     let runner = Runner {
         case,
         dir: settings.out_dir.clone(),
+        _lock: lock,
         options: StoredOptions::of(&settings.options),
         recorded: sim.time(),
         initial_energy: last.mechanical(),
@@ -246,24 +275,37 @@ pub fn run(case: &Case, settings: &RunSettings) -> Result<RunReport, RunError> {
 /// of the stored case. The output files are cut back to the checkpoint and
 /// appended to; nothing is touched until the checkpoint, the case and the
 /// files have all been checked.
-pub fn resume(given: Option<&Case>, settings: &RunSettings) -> Result<RunReport, RunError> {
-    let checkpoint = Checkpoint::newest(&settings.out_dir)?;
-    let (case, end) = checkpoint::case_to_resume(&checkpoint, given, settings.force)?;
+pub fn resume(checkpoint: &Checkpoint, given: Option<&Case>, settings: &RunSettings) -> Result<RunReport, RunError> {
+    let Resumed { case, end, changed } = checkpoint::case_to_resume(checkpoint, given, settings.force)?;
     let stored = checkpoint.options;
     let mut sim = Simulation::new(&case, stored.run_options())?;
-    checkpoint.restore(&mut sim)?;
+    checkpoint.restore(&mut sim, changed.then_some(&case))?;
+    let lock = RunLock::take(&settings.out_dir)?;
     let position = checkpoint.position.clone();
     let outputs = Outputs::reopen(&settings.out_dir, &case, &sim, &position)?;
+    checkpoint.set_aside_passed_over()?;
     let last = sim.with_synchronised(diagnostics::measure);
-    let mut history = RunHistory { resumes: position.resumes.clone(), ..RunHistory::default() };
+    let mut history = RunHistory {
+        resumes: position.resumes.clone(),
+        checkpoints_written: position.checkpoints_written,
+        ..RunHistory::default()
+    };
     history.resumes.push((checkpoint.time, checkpoint.steps));
+    // The last output of a run that ended off the output grid was taken
+    // at its end; an extended run still owes the output time after it.
+    let interval = case.file.run.output_interval;
+    let mut next_output = position.next_output;
+    while next_output > 1 && (next_output - 1) as f64 * interval > position.recorded * (1.0 + 1e-12) {
+        next_output -= 1;
+    }
     let runner = Runner {
         case: &case,
         dir: settings.out_dir.clone(),
+        _lock: lock,
         options: stored,
         sim,
         outputs,
-        next_output: position.next_output,
+        next_output,
         recorded: position.recorded,
         initial_energy: position.initial_energy,
         last,
@@ -357,16 +399,28 @@ impl Runner<'_> {
             files,
             field_slices,
             resumes: self.history.resumes.clone(),
+            checkpoints_written: self.history.checkpoints_written,
         })
     }
 
-    fn checkpoint(&mut self, started: Instant) -> Result<(), RunError> {
+    /// Checkpoints the state now. A checkpoint that cannot be written
+    /// (a full disk, say) is reported and the run goes on: the outputs are
+    /// worth more than the checkpoint, and a resume takes the one before.
+    fn checkpoint(&mut self, started: Instant) -> Result<(), OutputError> {
         let clock = Instant::now();
         let position = self.position(started)?;
-        let (path, bytes) = checkpoint::write(&self.dir, self.case, self.options, self.end, &self.sim, &position)?;
-        self.history.checkpoints_written += 1;
-        self.history.last_checkpoint =
-            Some(CheckpointRecord { path, time: self.sim.time(), bytes, write_seconds: clock.elapsed().as_secs_f64() });
+        match checkpoint::write(&self.dir, self.case, self.options, self.end, &self.sim, &position) {
+            Ok((path, bytes)) => {
+                self.history.checkpoints_written += 1;
+                let write_seconds = clock.elapsed().as_secs_f64();
+                self.history.last_checkpoint =
+                    Some(CheckpointRecord { path, time: self.sim.time(), bytes, write_seconds });
+            }
+            Err(e) => {
+                self.history.checkpoints_failed += 1;
+                eprintln!("warning: {e}; the run goes on without it");
+            }
+        }
         self.sim.book_output_time(clock.elapsed());
         Ok(())
     }
@@ -394,38 +448,47 @@ impl Runner<'_> {
     /// (at the output before) is checkpointed, then the failed state is
     /// written as the final state and the summary says why.
     fn fail(mut self, blowup: Blowup, started: Instant) -> RunError {
-        let saved = self.checkpoint_last_good_state(started);
+        let good = match self.checkpoint_last_good_state(started) {
+            Ok(time) => time,
+            Err(e) => {
+                eprintln!("warning: no checkpoint of the last good state: {e}");
+                None
+            }
+        };
         self.sim.synchronise();
         self.last = diagnostics::measure(&self.sim);
-        let closed = self.close(started, &Outcome::Failed(blowup.to_string()));
-        match (saved, closed) {
-            (Err(e), _) => e,
-            (_, Err(e)) => RunError::Output(e),
-            _ => RunError::Blowup(blowup),
+        match self.close(started, &Outcome::Failed(blowup.to_string())) {
+            Err(e) => RunError::Output(e),
+            Ok(_) => RunError::Blowup(blowup, good),
         }
     }
 
     /// Rebuilds the state at the end of the last output iteration that
     /// completed, by stepping the newest checkpoint (or the start) forward
     /// again, which gives the same state to the bit, and checkpoints it.
-    fn checkpoint_last_good_state(&mut self, started: Instant) -> Result<(), RunError> {
+    /// Returns the time of the checkpoint of that state (None: there is
+    /// none, the newest checkpoint being of another case).
+    fn checkpoint_last_good_state(&mut self, started: Instant) -> Result<Option<f64>, RunError> {
         let failed = self.next_output;
         let mut good = Simulation::new(self.case, self.options.run_options())?;
         let mut from = 1;
         if let Ok(newest) = Checkpoint::newest(&self.dir) {
-            if newest.case_text != self.case.source || newest.position.next_output >= failed {
-                // Another case's state (a forced resume), or already the
-                // last good one.
-                return Ok(());
+            if newest.case_text != self.case.source {
+                // A forced resume's state, which only a later checkpoint
+                // of this case would give.
+                return Ok(None);
             }
-            newest.restore(&mut good)?;
+            if newest.position.next_output >= failed {
+                return Ok(Some(newest.time));
+            }
+            newest.restore(&mut good, None)?;
             from = newest.position.next_output;
         }
         let (interval, end) = (self.case.file.run.output_interval, self.end);
         for k in from..failed {
             let target = (k as f64 * interval).min(end);
             if good.advance_past(target, end).is_err() {
-                return Ok(());
+                return Ok(None);
             }
         }
         let clock = Instant::now();
@@ -434,7 +497,29 @@ impl Runner<'_> {
         self.history.checkpoints_written += 1;
         self.history.last_checkpoint =
             Some(CheckpointRecord { path, time: good.time(), bytes, write_seconds: clock.elapsed().as_secs_f64() });
-        Ok(())
+        Ok(Some(good.time()))
+    }
+}
+
+/// The lock on a run folder (`.sedem.lock`), held while a run or a resume
+/// writes into it.
+struct RunLock {
+    _held: std::fs::File,
+}
+
+impl RunLock {
+    fn take(dir: &Path) -> Result<RunLock, OutputError> {
+        std::fs::create_dir_all(dir).map_err(|e| OutputError {
+            path: dir.to_path_buf(),
+            message: format!("cannot create the output folder: {e}"),
+        })?;
+        let path = dir.join(".sedem.lock");
+        let file = std::fs::File::create(&path).map_err(|e| output::io_error(&path, e))?;
+        file.try_lock().map_err(|_| OutputError {
+            path: dir.to_path_buf(),
+            message: "another sedem is running in this folder; wait for it to stop, or use another --out".into(),
+        })?;
+        Ok(RunLock { _held: file })
     }
 }
 

@@ -61,6 +61,9 @@ enum Stop {
     /// SIGKILL once the first checkpoint is on disk: the files have rows
     /// past it, which the resume cuts back.
     KillAfterCheckpoint,
+    /// SIGTERM (what a batch scheduler sends at its time limit) once two
+    /// outputs are written: as Ctrl-C.
+    Terminate,
 }
 
 /// The files a run writes that the comparison reads.
@@ -97,6 +100,13 @@ fn assert_resume_is_exact(name: &str, text: &str, stop: Stop) -> (u64, usize) {
                 Command::new("kill").args(["-INT", &pid]).status().expect("send SIGINT");
             },
         ),
+        Stop::Terminate => stop_when(
+            child,
+            || rows(&parted.join("series.csv")) >= 3,
+            |_| {
+                Command::new("kill").args(["-TERM", &pid]).status().expect("send SIGTERM");
+            },
+        ),
         Stop::KillAfterCheckpoint => stop_when(
             child,
             || !checkpoints(&parted).is_empty(),
@@ -107,7 +117,9 @@ fn assert_resume_is_exact(name: &str, text: &str, stop: Stop) -> (u64, usize) {
         ),
     };
     match stop {
-        Stop::Interrupt => assert_eq!(status.code(), Some(130), "{name}: the interrupted run did not stop at Ctrl-C"),
+        Stop::Interrupt | Stop::Terminate => {
+            assert_eq!(status.code(), Some(130), "{name}: the run did not stop at the signal as at Ctrl-C")
+        }
         Stop::KillAfterCheckpoint => assert_eq!(status.signal(), Some(9), "{name}: the run ended before the kill"),
     }
     let stopped_at = rows(&parted.join("series.csv"));
@@ -172,6 +184,11 @@ fn cake_growth() -> String {
 #[test]
 fn the_column_resumed_after_ctrl_c_is_the_same_to_the_byte() {
     assert_resume_is_exact("column", &column(), Stop::Interrupt);
+}
+
+#[test]
+fn the_column_resumed_after_sigterm_is_the_same_to_the_byte() {
+    assert_resume_is_exact("column", &column(), Stop::Terminate);
 }
 
 #[test]
@@ -431,4 +448,83 @@ fn checkpoint_wall_writes_checkpoints_by_wall_time() {
     assert_eq!(plain, 1, "without --checkpoint-wall only the end is checkpointed");
     assert!(wall > 0.6, "the run took {wall} s, too short to test the wall interval");
     assert!(by_wall as f64 >= (wall / 0.3).floor(), "{by_wall} checkpoints in {wall} s");
+}
+
+/// A folder a run is writing into is locked: a resume of it meanwhile is
+/// refused (exit 2), and the run goes on to its end untouched.
+#[test]
+fn a_running_folder_cannot_be_resumed_meanwhile() {
+    let dir = scratch("checkpoints", "lock");
+    let case = dir.join("column.toml");
+    std::fs::write(&case, column()).expect("write the case");
+    let out = dir.join("run");
+    let mut child = sedem(&["run", path(&case), "--out", path(&out)]).spawn().expect("start sedem");
+    let start = Instant::now();
+    while checkpoints(&out).is_empty() {
+        assert!(start.elapsed() < Duration::from_secs(120), "no checkpoint appeared");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let second = sedem(&["resume", path(&out)]).output().expect("start sedem resume");
+    let finished = child.wait().expect("wait for the run");
+    assert_refused(second, &["another sedem is running in this folder"]);
+    assert!(finished.success(), "the first run was disturbed");
+}
+
+/// `--force` resumes with the changed case and takes from it what it
+/// determines: a fixed step replaces the automatic one from the
+/// checkpoint on (series.csv's `dt_s`), a softer modulus changes the
+/// trajectory, and added friction and rolling laws get their arrays (no
+/// panic). An end time off the output grid, then extended, keeps every
+/// output time.
+#[test]
+fn a_forced_resume_takes_the_changed_case_and_an_extension_keeps_every_output() {
+    let dir = scratch("checkpoints", "forced");
+    let base = shortened("column", 0.0105, 1.0e-3, 5.0e-3);
+    let start = |label: &str| -> PathBuf {
+        let case = dir.join(format!("{label}.toml"));
+        std::fs::write(&case, &base).expect("write the case");
+        let out = dir.join(label);
+        run_to_end(&case, &out);
+        out
+    };
+    let resume_with = |out: &Path, label: &str, text: &str, force: bool| -> Output {
+        let case = dir.join(format!("{label}.toml"));
+        std::fs::write(&case, text).expect("write the case");
+        let mut args = vec!["run", path(&case), "--out", path(out), "--resume"];
+        if force {
+            args.push("--force");
+        }
+        let result = sedem(&args).output().expect("start sedem");
+        assert!(result.status.success(), "{label}: {}", String::from_utf8_lossy(&result.stderr));
+        result
+    };
+    let longer = replace_lines(&base, "end_time", "end_time = 2.0e-2");
+    let plain = start("plain");
+    resume_with(&plain, "longer", &longer, false);
+    let series = std::fs::read_to_string(plain.join("series.csv")).expect("series");
+    let times: Vec<f64> =
+        series.lines().skip(1).map(|l| l.split(',').next().and_then(|t| t.parse().ok()).expect("a time")).collect();
+    let expected: Vec<f64> =
+        (0..=10).map(|k| k as f64 * 1e-3).chain([0.0105]).chain((11..=20).map(|k| k as f64 * 1e-3)).collect();
+    assert_eq!(times.len(), expected.len(), "output times {times:?}");
+    for (k, (t, e)) in times.iter().zip(&expected).enumerate() {
+        let next = expected.get(k + 1).copied().unwrap_or(f64::INFINITY);
+        assert!(*t >= *e && *t < next, "output {k} at {t} s, not in [{e}, {next}): {times:?}");
+    }
+
+    let fixed = start("fixed");
+    resume_with(&fixed, "fixed_step", &replace_lines(&longer, "time_step", "time_step = 1.0e-8"), true);
+    let series = std::fs::read_to_string(fixed.join("series.csv")).expect("series");
+    let last_dt = series.lines().last().and_then(|l| l.split(',').nth(2)).expect("a dt");
+    assert_eq!(last_dt.parse::<f64>().expect("dt"), 1.0e-8, "the forced resume kept the old step");
+
+    let soft = start("soft");
+    resume_with(&soft, "soft", &replace_lines(&longer, "modulus", "modulus = 1.0e9"), true);
+    let (a, b) = (std::fs::read(plain.join("final_state.csv")), std::fs::read(soft.join("final_state.csv")));
+    assert!(a.expect("final state") != b.expect("final state"), "a softer modulus changed nothing");
+
+    let frictional = start("frictional");
+    let laws = replace_lines(&longer, "modulus", "modulus = 1.0e11\nfriction = 0.3\nrolling_friction = 0.1")
+        + "\n[contact]\ntangential = \"mindlin\"\nrolling = \"epsd\"\n";
+    resume_with(&frictional, "frictional", &laws, true);
 }

@@ -214,6 +214,11 @@ impl ContactModel {
         self.laws.any()
     }
 
+    /// Contact states held (one per listed pair, or none without history laws).
+    pub fn history_len(&self) -> usize {
+        self.history.states.len()
+    }
+
     /// Human-readable list of the laws in use.
     pub fn describe(&self) -> String {
         let mut laws = vec![match self.damping {
@@ -405,7 +410,12 @@ impl Persist for ContactModel {
     fn restore(&mut self, input: &mut Decoder) -> Result<(), StateError> {
         input.section("contacts")?;
         self.evaluation = input.value()?;
-        input.values_into(&mut self.history.states)
+        input.values_into(&mut self.history.states)?;
+        if !self.laws.any() {
+            // Laws without history (a forced resume may drop them) keep none.
+            self.history.states.clear();
+        }
+        Ok(())
     }
 }
 

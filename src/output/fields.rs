@@ -26,6 +26,9 @@ const DEFLATE: i32 = 4;
 pub struct FieldsWriter {
     file: netcdf::FileMut,
     path: PathBuf,
+    /// A reopened file not yet in place: it is written under this name
+    /// until [`FieldsWriter::replace_old`].
+    pending: Option<PathBuf>,
     slices: usize,
     coupled: bool,
 }
@@ -67,7 +70,7 @@ impl FieldsWriter {
         let particles = sim.particles().len() as u64;
         define(&mut file, case, sim, &spec.grid, coupled, spec.settings.resolution, particles).map_err(fail)?;
         file.sync().map_err(fail)?;
-        Ok(FieldsWriter { file, path, slices: 0, coupled })
+        Ok(FieldsWriter { file, path, pending: None, slices: 0, coupled })
     }
 
     /// Checks that the `fields.nc` of a run in `dir` holds at least
@@ -89,11 +92,50 @@ impl FieldsWriter {
     /// Reopens the `fields.nc` of a run in `dir`, cut back to its first
     /// `slices` time slices, to append to. NetCDF cannot shorten a
     /// dimension, so the slices are copied into a new file with the same
-    /// layout and attributes, which then replaces the old one (the old one
-    /// stays whole until then).
+    /// layout and attributes, which replaces the old one at
+    /// [`FieldsWriter::replace_old`] (the old one stays whole until then,
+    /// and a failed copy leaves nothing behind).
     pub fn reopen(dir: &Path, case: &Case, sim: &Simulation, slices: usize) -> Result<FieldsWriter, OutputError> {
-        let path = dir.join(FIELDS_FILE);
         let partial = dir.join(format!("{FIELDS_FILE}.partial"));
+        let reopened = Self::copy_slices(dir, &partial, case, sim, slices);
+        if reopened.is_err() {
+            let _ = std::fs::remove_file(&partial);
+        }
+        reopened
+    }
+
+    /// Puts a reopened file in place of the old one.
+    pub fn replace_old(&mut self) -> Result<(), OutputError> {
+        if let Some(partial) = self.pending.take() {
+            std::fs::rename(&partial, &self.path).map_err(|e| super::io_error(&self.path, e))?;
+        }
+        Ok(())
+    }
+
+    /// Drops a reopened file that is not yet in place, leaving the old one.
+    pub fn abandon(self) {
+        if let Some(partial) = &self.pending {
+            let _ = std::fs::remove_file(partial);
+        }
+    }
+
+    /// Syncs the file's data to disk (the library's sync only hands it to
+    /// the system).
+    pub fn sync_to_disk(&mut self) -> Result<(), OutputError> {
+        let fail = |e: std::io::Error| super::io_error(&self.path, e);
+        let path = self.pending.as_ref().unwrap_or(&self.path);
+        self.file.sync().map_err(|e| OutputError { path: path.clone(), message: format!("cannot sync: {e}") })?;
+        std::fs::File::open(path).and_then(|f| f.sync_all()).map_err(fail)
+    }
+
+    fn copy_slices(
+        dir: &Path,
+        partial: &Path,
+        case: &Case,
+        sim: &Simulation,
+        slices: usize,
+    ) -> Result<FieldsWriter, OutputError> {
+        let path = dir.join(FIELDS_FILE);
         let fail = |e: netcdf::Error| OutputError { path: path.clone(), message: format!("cannot cut back: {e}") };
         let Some(spec) = sim.layer() else {
             return Err(OutputError { path, message: "the case measures no layer (no grid)".into() });
@@ -105,10 +147,10 @@ impl FieldsWriter {
             _ => sim.particles().len() as u64,
         };
         if partial.exists() {
-            std::fs::remove_file(&partial).map_err(|e| super::io_error(&partial, e))?;
+            std::fs::remove_file(partial).map_err(|e| super::io_error(partial, e))?;
         }
         let coupled = sim.fluid().is_some();
-        let mut file = netcdf::create_with(&partial, netcdf::Options::NETCDF4).map_err(fail)?;
+        let mut file = netcdf::create_with(partial, netcdf::Options::NETCDF4).map_err(fail)?;
         define(&mut file, case, sim, &spec.grid, coupled, spec.settings.resolution, particles).map_err(fail)?;
         for var in old.variables() {
             let dims: Vec<usize> = var.dimensions().iter().map(|d| d.len()).collect();
@@ -125,11 +167,10 @@ impl FieldsWriter {
             target.put_values(&values, (start.as_slice(), count.as_slice())).map_err(fail)?;
         }
         file.sync().map_err(fail)?;
-        drop(old);
-        // The open file is renamed, not reopened: it stays the same file,
-        // and netcdf-c's append mode probes attributes with HDF5 messages.
-        std::fs::rename(&partial, &path).map_err(|e| super::io_error(&path, e))?;
-        Ok(FieldsWriter { file, path, slices, coupled })
+        // The open file is renamed later, not reopened: it stays the same
+        // file, and netcdf-c's append mode probes attributes with HDF5
+        // messages.
+        Ok(FieldsWriter { file, path, pending: Some(partial.to_path_buf()), slices, coupled })
     }
 
     /// Path of the file.

@@ -83,6 +83,8 @@ pub struct RunHistory {
     pub resumes: Vec<(f64, u64)>,
     /// Checkpoints written since the start (over every resume).
     pub checkpoints_written: u64,
+    /// Checkpoints that could not be written (by this process).
+    pub checkpoints_failed: u64,
     /// The last of them.
     pub last_checkpoint: Option<CheckpointRecord>,
 }
@@ -165,6 +167,7 @@ pub fn write_summary(
         "resumed_from": history.resumes.iter().map(|&(t, steps)| json!({"time_s": t, "steps": steps})).collect::<Vec<_>>(),
         "checkpoints": {
             "written": history.checkpoints_written,
+            "failed": history.checkpoints_failed,
             "last": history.last_checkpoint.as_ref().map(|c| json!({
                 "file": c.path.display().to_string(),
                 "time_s": c.time,

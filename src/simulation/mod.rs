@@ -717,10 +717,43 @@ impl Persist for Simulation {
             (None, false) => {}
             _ => return Err(StateError("the checkpoint and this case differ in having a [feed]".into())),
         }
-        if self.neighbors.slot_count() > self.particles.len() || self.particles.id.iter().any(|&id| id >= self.next_id)
+        let pairs = self.neighbors.pair_count();
+        if self.neighbors.slot_count() > self.particles.len()
+            || self.particles.id.iter().any(|&id| id >= self.next_id)
+            || self.particles.material.iter().any(|&m| m as usize >= self.body.gravity.len())
+            || !(self.contact.history_len() == 0 || self.contact.history_len() == pairs)
         {
-            return Err(StateError("the stored neighbour list or ids do not fit the stored particles".into()));
+            return Err(StateError(
+                "the stored neighbour list, ids or materials do not fit the stored particles".into(),
+            ));
         }
+        Ok(())
+    }
+}
+
+impl Simulation {
+    /// Restores the state of a run of another version of `case` (a forced
+    /// resume), then takes from `case` what it determines: the step
+    /// control, gravity and buoyancy, each particle's mass, inertia and
+    /// relaxation time from its material, and the arrays its contact laws
+    /// keep. The positions, velocities, contacts and fluid fields stay
+    /// those of the run.
+    pub fn restore_under(&mut self, case: &Case, input: &mut Decoder) -> Result<(), StateError> {
+        let step_control = self.step_control.clone();
+        self.restore(input)?;
+        self.step_control = step_control;
+        let p = &mut self.particles;
+        for k in 0..p.len() {
+            let density = case.file.material[p.material[k] as usize].density;
+            p.mass[k] = density * 4.0 / 3.0 * std::f64::consts::PI * p.radius[k].powi(3);
+            p.inv_mass[k] = 1.0 / p.mass[k];
+        }
+        self.body = setup::body_forces(case, p);
+        let wall_history = self.contact.laws.any().then_some(self.domain.walls.len());
+        p.conform(self.contact.rotates(), wall_history);
+        self.integrator.invalidate();
+        self.last_stats = ContactStats::none();
+        self.last_stats = self.compute_forces(0.0);
         Ok(())
     }
 }
