@@ -13,10 +13,11 @@ import xarray as xr
 
 ds = xr.open_dataset(sys.argv[1])
 fig, (left, right) = plt.subplots(1, 2, figsize=(10, 4.5), width_ratios=[3, 2])
-ds.porosity_profile.plot(ax=left, x="time", y="z_profile", cmap="viridis", vmin=0.0, vmax=1.0)
+ds.porosity_profile.plot(ax=left, x="elapsed", y="z_profile", cmap="viridis", vmin=0.0, vmax=1.0)
 left.set_title("porosity profile (slabs of d/10)")
-for t in ds.time.values[:: max(1, len(ds.time) // 4)]:
-    ds.porosity_profile.sel(time=t).plot(ax=right, y="z_profile", label=f"t = {t:.2f} s")
+for k in range(0, len(ds.time), max(1, len(ds.time) // 4)):
+    slice_k = ds.porosity_profile.isel(time=k)
+    slice_k.plot(ax=right, y="z_profile", label=f"t = {float(slice_k.elapsed):.2f} s")
 right.set_xlim(0.0, 1.05)
 right.set_title("profiles")
 right.legend(fontsize=8)

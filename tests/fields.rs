@@ -118,6 +118,7 @@ fn netcdf_round_trip_is_exact_in_rust_and_in_xarray() {
         for ((name, _, _), v) in LayerDiagnostics::FIELDS.iter().zip(layer.diagnostics.values()) {
             add(name, &[v]);
         }
+        add("elapsed", &[layer.diagnostics.time]);
         if k == 0 {
             let grid = &sim.layer().expect("layer").grid;
             for (a, name) in ["x", "y", "z"].iter().enumerate() {
@@ -237,4 +238,48 @@ fn an_interrupt_closes_the_files_cleanly() {
     assert!(summary.contains("\"status\": \"interrupted\""), "{summary}");
     let file = netcdf::open(out.join("fields.nc")).expect("valid after the interrupt");
     assert!(file.dimension_len("time").expect("time") >= 1);
+}
+
+/// The number of CF errors (high-priority checks failed) the IOOS
+/// compliance checker reports on `file` under `cf:1.8`, and of warnings.
+fn cf_findings(file: &Path, report: &Path) -> (usize, usize) {
+    let run = Command::new("compliance-checker")
+        .args(["--test=cf:1.8", "-f", "json", "-o"])
+        .arg(report)
+        .arg(file)
+        .output()
+        .expect("compliance-checker runs (bash scripts/setup.sh installs it)");
+    let text = std::fs::read_to_string(report)
+        .unwrap_or_else(|e| panic!("no report ({e}): {}", String::from_utf8_lossy(&run.stderr)));
+    let value: serde_json::Value = serde_json::from_str(&text).expect("a JSON report");
+    let failed = |list: &str| {
+        value["cf:1.8"][list]
+            .as_array()
+            .expect("a list of checks")
+            .iter()
+            .filter(|check| check["value"][0].as_f64() < check["value"][1].as_f64())
+            .inspect(|check| println!("{list}: {} {}", check["name"], check["msgs"]))
+            .count()
+    };
+    (failed("high_priorities"), failed("medium_priorities"))
+}
+
+/// `fields.nc` of a coupled and of a decoupled run passes the IOOS
+/// compliance checker under CF-1.8 with no error (and no warning).
+#[test]
+fn fields_nc_is_cf_clean_by_the_compliance_checker() {
+    let dir = scratch("fields", "cf");
+    let case = dir.join("small_filtration.toml");
+    std::fs::write(&case, FILTRATION).expect("write case");
+    for (label, extra) in [("coupled", None), ("decoupled", Some("--no-coupling"))] {
+        let out = dir.join(label);
+        let mut args = vec!["run", case.to_str().expect("utf-8"), "--out", out.to_str().expect("utf-8"), "--quiet"];
+        args.extend(extra);
+        let run = sedem(&args);
+        assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+        let (errors, warnings) = cf_findings(&out.join("fields.nc"), &dir.join(format!("{label}.json")));
+        println!("{label}: {errors} CF errors, {warnings} warnings");
+        assert_eq!(errors, 0, "{label}: the compliance checker found errors");
+        assert_eq!(warnings, 0, "{label}: the compliance checker found warnings");
+    }
 }

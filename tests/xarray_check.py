@@ -24,17 +24,23 @@ def check(run_dir, printed_mean, expected_path=None):
     for dim in ("time", "z", "y", "x", "z_profile"):
         assert dim in ds.dims, f"missing dim {dim}"
         assert dim in ds.coords, f"missing coordinate variable {dim}"
-        assert ds[dim].attrs.get("units") in ("m", "s"), f"{dim} has units {ds[dim].attrs.get('units')}"
+        units = ds[dim].encoding.get("units", ds[dim].attrs.get("units"))
+        assert units in ("m", "seconds since 2000-01-01 00:00:00"), f"{dim} has units {units}"
         assert "long_name" in ds[dim].attrs, f"{dim} has no long_name"
     for dim, axis in (("time", "T"), ("z", "Z"), ("y", "Y"), ("x", "X"), ("z_profile", "Z")):
         assert ds[dim].attrs["axis"] == axis, f"{dim} axis {ds[dim].attrs['axis']}"
-    assert ds.time.attrs["units"] == "s" and ds.time.attrs["standard_name"] == "time"
-    times = ds.time.values
+    # CF time (datetimes from a nominal origin) and the same in plain seconds.
+    assert ds.time.attrs["standard_name"] == "time" and ds.time.dtype.kind == "M"
+    times = ds.elapsed.values
+    assert "elapsed" in ds.coords and ds.elapsed.attrs["units"] == "s"
     assert times.dtype.kind == "f" and times[0] == 0.0 and np.all(np.diff(times) > 0), "time axis"
+    since = (ds.time - ds.time[0]).values / np.timedelta64(1, "s")
+    assert np.allclose(since, times, rtol=0, atol=1e-9), "time and elapsed disagree"
+    assert ds.porosity_profile.plot is not None and "elapsed" in ds.porosity_profile.coords
     assert ds.porosity.dims == ("time", "z", "y", "x")
     assert ds.porosity_profile.dims == ("time", "z_profile")
     assert ds.attrs["Conventions"].startswith("CF-1."), ds.attrs["Conventions"]
-    for key in ("source", "coupling", "case"):
+    for key in ("source", "coupling", "case", "history"):
         assert key in ds.attrs, f"global attribute {key} missing"
     # Cell centres: uniform spacing, half a cell from the box.
     for axis in ("x", "y", "z"):
@@ -58,6 +64,7 @@ def check(run_dir, printed_mean, expected_path=None):
     assert math.isclose(integral, solid, rel_tol=1e-9), f"profile holds {integral} m^3, particles {solid} m^3"
 
     if expected_path:
+        ds = xr.open_dataset(f"{run_dir}/fields.nc", decode_times=False)
         with open(expected_path) as f:
             expected = json.load(f)
         for name, values in expected.items():

@@ -1,7 +1,9 @@
 //! `fields.nc`: the layer's porosity (and, coupled, the fluid) in NetCDF-4
-//! under the CF-1.8 conventions, so that `xarray.open_dataset` reads it as
-//! is: dims `time` (unlimited), `z`, `y`, `x` and `z_profile`, each with
-//! its coordinate variable; `porosity(time, z, y, x)` on the grid,
+//! under the CF-1.8 conventions (the IOOS compliance checker finds no
+//! error), so that `xarray.open_dataset` reads it as is: dims `time`
+//! (unlimited; CF time, seconds since a nominal origin, with the auxiliary
+//! coordinate `elapsed` in plain seconds), `z`, `y`, `x` and `z_profile`,
+//! each with its coordinate variable; `porosity(time, z, y, x)` on the grid,
 //! `porosity_profile(time, z_profile)` in fine slabs, in coupled runs
 //! `u_x`, `u_y`, `u_z` and `pressure` at cell centres, and the layer
 //! diagnostics over `time`. Fields are deflated and chunked one time slice
@@ -21,6 +23,10 @@ pub const FIELDS_FILE: &str = "fields.nc";
 /// Deflate level of the fields (1-9): 4 is near the best ratio at a
 /// fraction of level 9's time.
 const DEFLATE: i32 = 4;
+
+/// CF units of `time`: CF asks for an origin, and simulated time has none,
+/// so a nominal one; `elapsed` holds the same values in plain seconds.
+pub const TIME_UNITS: &str = "seconds since 2000-01-01 00:00:00";
 
 /// Appends one time slice per output time to `fields.nc`.
 pub struct FieldsWriter {
@@ -68,7 +74,9 @@ impl FieldsWriter {
         })?;
         let coupled = sim.fluid().is_some();
         let particles = sim.particles().len() as u64;
-        define(&mut file, case, sim, &spec.grid, coupled, spec.settings.resolution, particles).map_err(fail)?;
+        let history = format!("{}: sedem {} run of case `{}`", utc_now(), env!("CARGO_PKG_VERSION"), case.name);
+        define(&mut file, case, sim, &spec.grid, coupled, spec.settings.resolution, particles, &history)
+            .map_err(fail)?;
         file.sync().map_err(fail)?;
         Ok(FieldsWriter { file, path, pending: None, slices: 0, coupled })
     }
@@ -146,12 +154,22 @@ impl FieldsWriter {
             Some(Ok(netcdf::AttributeValue::Ulonglong(n))) => n,
             _ => sim.particles().len() as u64,
         };
+        let earlier = match old.attribute("history").map(|a| a.value()) {
+            Some(Ok(netcdf::AttributeValue::Str(text))) => format!("{text}\n"),
+            _ => String::new(),
+        };
+        let history = format!(
+            "{earlier}{}: sedem {} resumed the run at slice {slices} from its checkpoint",
+            utc_now(),
+            env!("CARGO_PKG_VERSION")
+        );
         if partial.exists() {
             std::fs::remove_file(partial).map_err(|e| super::io_error(partial, e))?;
         }
         let coupled = sim.fluid().is_some();
         let mut file = netcdf::create_with(partial, netcdf::Options::NETCDF4).map_err(fail)?;
-        define(&mut file, case, sim, &spec.grid, coupled, spec.settings.resolution, particles).map_err(fail)?;
+        define(&mut file, case, sim, &spec.grid, coupled, spec.settings.resolution, particles, &history)
+            .map_err(fail)?;
         for var in old.variables() {
             let dims: Vec<usize> = var.dimensions().iter().map(|d| d.len()).collect();
             if slices == 0 || var.dimensions().first().is_none_or(|d| d.name() != "time") {
@@ -199,6 +217,7 @@ impl FieldsWriter {
             for ((name, _, _), value) in LayerDiagnostics::FIELDS.iter().zip(layer.diagnostics.values()) {
                 put(file, name, &[value], t..t + 1)?;
             }
+            put(file, "elapsed", &[layer.diagnostics.time], t..t + 1)?;
             file.sync()
         };
         write(&mut self.file)
@@ -224,6 +243,7 @@ where
 }
 
 /// Declares dimensions, coordinates, variables and global attributes.
+#[allow(clippy::too_many_arguments)]
 fn define(
     file: &mut netcdf::FileMut,
     case: &Case,
@@ -232,6 +252,7 @@ fn define(
     coupled: bool,
     resolution: f64,
     particles: u64,
+    history: &str,
 ) -> Result<(), netcdf::Error> {
     let [nx, ny, nz] = grid.cells;
     let profile = crate::layer::Profile::measure(sim.particles(), sim.domain(), resolution);
@@ -247,11 +268,17 @@ fn define(
         var.put_attribute("units", "m")?;
         var.put_attribute("axis", axis)?;
         var.put_attribute("long_name", format!("{name} of the grid cell centre"))?;
+        // Cartesian lengths in a box, not latitude and longitude.
+        match axis {
+            "Z" => var.put_attribute("positive", "up")?,
+            _ => var.put_attribute("standard_name", format!("projection_{name}_coordinate"))?,
+        };
         var.put_values(&centres, ..)?;
     }
     let mut var = file.add_variable::<f64>("z_profile", &["z_profile"])?;
     var.put_attribute("units", "m")?;
     var.put_attribute("axis", "Z")?;
+    var.put_attribute("positive", "up")?;
     var.put_attribute("long_name", "height of the profile slab centre")?;
     var.put_attribute("slab_thickness_m", profile.thickness)?;
     var.put_values(&profile.centres(), ..)?;
@@ -264,25 +291,36 @@ fn define(
         var.set_compression(DEFLATE, true)?;
         var.put_attribute("units", units)?;
         var.put_attribute("long_name", long_name)?;
+        var.put_attribute("coordinates", "elapsed")?;
     }
     let mut var = file.add_variable::<f64>("porosity_profile", &["time", "z_profile"])?;
     var.set_chunking(&[1, profile.porosity.len()])?;
     var.set_compression(DEFLATE, true)?;
     var.put_attribute("units", "1")?;
     var.put_attribute("long_name", "horizontally averaged porosity in the slab (exact sphere-slab volumes)")?;
+    var.put_attribute("coordinates", "elapsed")?;
 
     for (name, units, long_name) in LayerDiagnostics::FIELDS {
         let mut var = file.add_variable::<f64>(name, &["time"])?;
         var.set_chunking(&[1024])?;
-        var.put_attribute("units", units)?;
-        var.put_attribute("long_name", long_name)?;
         if name == "time" {
+            var.put_attribute("units", TIME_UNITS)?;
+            var.put_attribute("calendar", "standard")?;
             var.put_attribute("axis", "T")?;
             var.put_attribute("standard_name", "time")?;
+        } else {
+            var.put_attribute("units", units)?;
+            var.put_attribute("coordinates", "elapsed")?;
         }
+        var.put_attribute("long_name", long_name)?;
     }
+    let mut var = file.add_variable::<f64>("elapsed", &["time"])?;
+    var.set_chunking(&[1024])?;
+    var.put_attribute("units", "s")?;
+    var.put_attribute("long_name", "simulated time since the start of the run (time in plain seconds)")?;
 
     file.add_attribute("Conventions", "CF-1.8")?;
+    file.add_attribute("history", history)?;
     file.add_attribute("title", format!("sedem run of case `{}`: filtration-layer porosity", case.name))?;
     file.add_attribute("source", format!("sedem {}", env!("CARGO_PKG_VERSION")))?;
     file.add_attribute(
@@ -304,4 +342,21 @@ fn define(
     )?;
     file.add_attribute("case", case.source.as_str())?;
     Ok(())
+}
+
+/// The time now in UTC, as ISO 8601 to the second (for `history`).
+fn utc_now() -> String {
+    let seconds = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs());
+    let (days, rest) = ((seconds / 86_400) as i64, seconds % 86_400);
+    // Days since 1970-01-01 to a civil date (Hinnant's algorithm).
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let day_of_era = z.rem_euclid(146_097);
+    let year_of_era = (day_of_era - day_of_era / 1460 + day_of_era / 36_524 - day_of_era / 146_096) / 365;
+    let day_of_year = day_of_era - (365 * year_of_era + year_of_era / 4 - year_of_era / 100);
+    let month_index = (5 * day_of_year + 2) / 153;
+    let day = day_of_year - (153 * month_index + 2) / 5 + 1;
+    let month = if month_index < 10 { month_index + 3 } else { month_index - 9 };
+    let year = year_of_era + era * 400 + i64::from(month <= 2);
+    format!("{year:04}-{month:02}-{day:02}T{:02}:{:02}:{:02}Z", rest / 3600, rest % 3600 / 60, rest % 60)
 }
