@@ -106,6 +106,8 @@ pub struct Checkpoint {
     pub case_text: String,
     /// Its CRC-32.
     pub case_crc: u32,
+    /// The `--set` overrides it was made with (the text holds them).
+    pub overrides: Vec<String>,
     /// Command-line options of the run.
     pub options: StoredOptions,
     /// End time of the run, s (the case's, or a larger one it was
@@ -190,6 +192,7 @@ pub fn write(
     out.str(&case.name);
     out.str(&case.source);
     out.value(crc32fast::hash(case.source.as_bytes()));
+    out.str(&case.overrides.join("\n"));
     out.option(options.time_step);
     out.value(options.no_coupling);
     out.value(options.parallel);
@@ -276,14 +279,15 @@ impl Checkpoint {
             let case_name = input.str()?;
             let case_text = input.str()?;
             let case_crc = input.value()?;
+            let overrides = input.str()?;
             let options =
                 StoredOptions { time_step: input.option()?, no_coupling: input.value()?, parallel: input.value()? };
             let times = [input.value()?, input.value()?];
             let steps = input.value()?;
             let position = decode_position(&mut input)?;
-            Ok(((sedem_version, case_name, case_text, case_crc), options, times, steps, position))
+            Ok(((sedem_version, case_name, case_text, case_crc, overrides), options, times, steps, position))
         })();
-        let ((sedem_version, case_name, case_text, case_crc), options, [end_time, time], steps, position) =
+        let ((sedem_version, case_name, case_text, case_crc, overrides), options, [end_time, time], steps, position) =
             decoded.map_err(|e| fail(format!("unreadable: {e}")))?;
         let state_at = payload.len() - input.remaining();
         if crc32fast::hash(case_text.as_bytes()) != case_crc {
@@ -301,6 +305,7 @@ impl Checkpoint {
             case_name,
             case_text,
             case_crc,
+            overrides: overrides.lines().map(str::to_string).collect(),
             options,
             end_time,
             time,
@@ -349,10 +354,11 @@ impl Checkpoint {
 
     /// The case it was written for.
     pub fn case(&self) -> Result<Case, CheckpointError> {
-        Case::parse(&self.case_text, &self.case_name).map_err(|e| CheckpointError {
+        let case = Case::parse(&self.case_text, &self.case_name).map_err(|e| CheckpointError {
             path: self.path.clone(),
             message: format!("its stored case no longer validates ({e}); resume with the sedem that wrote it"),
-        })
+        })?;
+        Ok(Case { overrides: self.overrides.clone(), ..case })
     }
 
     /// Restores the stored state into `sim`, built from the same case, or

@@ -25,5 +25,6 @@ pub mod setup;
 pub mod simd;
 pub mod simulation;
 pub mod step_control;
+pub mod sweep;
 pub mod verify;
 pub mod walls;

@@ -5,10 +5,11 @@
 //! run interrupted by Ctrl-C (its files closed and complete).
 
 use clap::{Parser, Subcommand};
-use sedem::case::Case;
+use sedem::case::{Case, Override};
 use sedem::checkpoint::Checkpoint;
 use sedem::run::{self, RunError, RunSettings};
 use sedem::simulation::{RunOptions, Simulation};
+use sedem::sweep::{self, Axis, SweepSettings};
 use sedem::verify::column;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -47,8 +48,34 @@ enum Command {
         /// Fixed time step in s, overriding the case.
         #[arg(long, conflicts_with = "resume")]
         dt: Option<f64>,
+        /// A case key over the file, by its dotted path (repeatable), e.g.
+        /// `--set fluid.viscosity=2e-3 --set material[0].modulus=1e9`.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
         #[command(flatten)]
         common: CommonFlags,
+    },
+    /// Run a case over a grid of values: each `--set KEY=V1,V2,...` is an
+    /// axis; every combination runs in its own folder, and `sweep.csv`
+    /// gathers the values and each run's figures.
+    Sweep {
+        /// The case file (TOML).
+        case: PathBuf,
+        /// A swept key and its values (repeatable; the first axis slowest).
+        #[arg(long = "set", value_name = "KEY=V1,V2,...", required = true)]
+        set: Vec<String>,
+        /// The sweep's folder (default: out/<case name>_sweep).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Replace earlier runs' files in the variants' folders.
+        #[arg(long)]
+        force: bool,
+        /// Runs at once (the worker threads are shared among them).
+        #[arg(short = 'j', long, default_value_t = 1)]
+        jobs: usize,
+        /// Worker threads in all (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
     },
     /// Continue the run in a folder from its newest checkpoint, to the end
     /// time it was running to.
@@ -62,6 +89,9 @@ enum Command {
     Check {
         /// The case file (TOML).
         case: PathBuf,
+        /// A case key over the file, as for `run`.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
     },
     /// Run a verification against exact answers.
     Verify {
@@ -123,13 +153,13 @@ const PARALLEL_THRESHOLD: usize = 4096;
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
-        Command::Run { case, out, force, resume, no_coupling, dt, common } => {
-            let case = match load(&case) {
+        Command::Run { case, out, force, resume, no_coupling, dt, set, common } => {
+            let case = match load_with(&case, &set) {
                 Ok(c) => c,
                 Err(code) => return code,
             };
             let dir = out.unwrap_or_else(|| PathBuf::from("out").join(&case.name));
-            let particles = estimated_particles(&case);
+            let particles = case.estimated_particles();
             let what = if resume {
                 match newest_checkpoint(&dir) {
                     Ok(checkpoint) => What::Resume(checkpoint, Some(case)),
@@ -145,22 +175,87 @@ fn main() -> ExitCode {
                 Ok(c) => c,
                 Err(code) => return code,
             };
-            let particles = checkpoint.case().map_or(0, |case| estimated_particles(&case));
+            let particles = checkpoint.case().map_or(0, |case| case.estimated_particles());
             let flags = RunFlags { dir, force: false, dt: None, no_coupling: false, particles, common };
             run_command(What::Resume(checkpoint, None), flags)
         }
-        Command::Check { case } => check_command(case),
+        Command::Check { case, set } => check_command(case, &set),
+        Command::Sweep { case, set, out, force, jobs, threads } => sweep_command(case, &set, out, force, jobs, threads),
         Command::Verify { which: Verification::Column { dt, sweep } } => verify_column(dt, sweep),
         Command::Verify { which: Verification::All { markdown } } => verify_all(markdown),
         Command::Verify { which } => verify_coupled(which),
     }
 }
 
-fn load(path: &std::path::Path) -> Result<Case, ExitCode> {
-    Case::load(path).map_err(|e| {
+/// The case file at `path` with the `--set` overrides `set` (exit code 2
+/// on any error).
+fn load_with(path: &std::path::Path, set: &[String]) -> Result<Case, ExitCode> {
+    let overrides: Result<Vec<Override>, _> = set.iter().map(|s| Override::parse(s)).collect();
+    Case::load(path).and_then(|case| case.with_overrides(&overrides?)).map_err(|e| {
         eprintln!("{e}");
         ExitCode::from(2)
     })
+}
+
+fn sweep_command(
+    path: PathBuf,
+    set: &[String],
+    out: Option<PathBuf>,
+    force: bool,
+    jobs: usize,
+    threads: Option<usize>,
+) -> ExitCode {
+    let case = match load_with(&path, &[]) {
+        Ok(c) => c,
+        Err(code) => return code,
+    };
+    let axes: Result<Vec<Axis>, _> = set.iter().map(|s| Axis::parse(s)).collect();
+    let axes = match axes {
+        Ok(a) => a,
+        Err(e) => {
+            eprintln!("{e}");
+            return ExitCode::from(2);
+        }
+    };
+    let settings = SweepSettings {
+        out_dir: out.unwrap_or_else(|| PathBuf::from("out").join(format!("{}_sweep", case.name))),
+        force,
+        jobs: jobs.max(1),
+        threads: threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
+        parallel_threshold: PARALLEL_THRESHOLD,
+        interrupt: Arc::new(AtomicBool::new(false)),
+    };
+    let flag = settings.interrupt.clone();
+    if let Err(e) = ctrlc::set_handler(move || {
+        eprintln!("\ninterrupted: the runs going stop at their next output; no new one starts");
+        if flag.swap(true, Ordering::Relaxed) {
+            std::process::exit(130);
+        }
+    }) {
+        eprintln!("warning: no Ctrl-C handler ({e})");
+    }
+    match sweep::sweep(&case, &axes, &settings) {
+        Ok(report) => {
+            println!(
+                "{}: {} runs, {} failed; table in {}",
+                case.name,
+                report.runs,
+                report.failed,
+                settings.out_dir.join("sweep.csv").display()
+            );
+            if report.interrupted {
+                ExitCode::from(130)
+            } else if report.failed > 0 {
+                ExitCode::from(3)
+            } else {
+                ExitCode::SUCCESS
+            }
+        }
+        Err(e) => {
+            eprintln!("{e}");
+            ExitCode::from(2)
+        }
+    }
 }
 
 /// What `run_command` does: run a case anew, or resume a run (with the case
@@ -276,21 +371,8 @@ fn run_command(what: What, flags: RunFlags) -> ExitCode {
     }
 }
 
-fn estimated_particles(case: &Case) -> usize {
-    use sedem::case::ParticleBlock;
-    case.file
-        .particles
-        .iter()
-        .map(|b| match b {
-            ParticleBlock::Explicit { positions, .. } => positions.len(),
-            ParticleBlock::Column { count, .. } | ParticleBlock::RandomFill { count, .. } => *count,
-            ParticleBlock::Lattice { counts, .. } => counts.iter().product(),
-        })
-        .sum()
-}
-
-fn check_command(path: PathBuf) -> ExitCode {
-    let case = match load(&path) {
+fn check_command(path: PathBuf, set: &[String]) -> ExitCode {
+    let case = match load_with(&path, set) {
         Ok(c) => c,
         Err(code) => return code,
     };

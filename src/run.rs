@@ -94,6 +94,8 @@ pub struct RunReport {
     pub last: Snapshot,
     /// Steps taken (over every resume).
     pub steps: u64,
+    /// Particles at the end.
+    pub particles: usize,
     /// Wall time (over every resume), s.
     pub wall: Duration,
     /// The layer at the end (cases that measure one).
@@ -265,7 +267,7 @@ pub fn run(case: &Case, settings: &RunSettings) -> Result<RunReport, RunError> {
         wall_before: 0.0,
         steps_before: 0,
         end: case.file.run.end_time,
-        history: RunHistory::default(),
+        history: RunHistory { overrides: case.overrides.clone(), ..RunHistory::default() },
     };
     runner.run(settings)
 }
@@ -286,6 +288,7 @@ pub fn resume(checkpoint: &Checkpoint, given: Option<&Case>, settings: &RunSetti
     checkpoint.set_aside_passed_over()?;
     let last = sim.with_synchronised(diagnostics::measure);
     let mut history = RunHistory {
+        overrides: case.overrides.clone(),
         resumes: position.resumes.clone(),
         checkpoints_written: position.checkpoints_written,
         ..RunHistory::default()
@@ -364,8 +367,8 @@ impl Runner<'_> {
         if outcome == Outcome::Interrupted {
             return Err(RunError::Interrupted(self.sim.time()));
         }
-        let (steps, wall) = (self.sim.steps(), self.wall(started));
-        Ok(RunReport { last: self.last, steps, wall, layer, resumed_at })
+        let (steps, wall, particles) = (self.sim.steps(), self.wall(started), self.sim.particles().len());
+        Ok(RunReport { last: self.last, steps, particles, wall, layer, resumed_at })
     }
 
     fn wall(&self, started: Instant) -> Duration {

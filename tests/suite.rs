@@ -17,6 +17,7 @@ mod hard_cases;
 mod history;
 mod layer;
 mod outputs;
+mod overrides;
 mod physics;
 mod verification_page;
 mod wall_material;

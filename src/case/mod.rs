@@ -5,9 +5,11 @@
 //! never silently falls back to a default. Each error names the key and says
 //! how to fix it; the CLI turns it into exit code 2.
 
+mod overrides;
 mod schema;
 mod validate;
 
+pub use overrides::Override;
 pub use schema::*;
 use std::fmt;
 use std::path::Path;
@@ -44,8 +46,11 @@ impl std::error::Error for CaseError {}
 pub struct Case {
     /// Case name.
     pub name: String,
-    /// The case file's text, kept for provenance in outputs.
+    /// The case file's text, kept for provenance in outputs (with `--set`
+    /// overrides, the text of the case that results).
     pub source: String,
+    /// The `--set KEY=VALUE` overrides applied over the file, in order.
+    pub overrides: Vec<String>,
     /// The validated contents.
     pub file: CaseFile,
 }
@@ -69,7 +74,8 @@ impl Case {
     pub fn parse(text: &str, default_name: &str) -> Result<Case, CaseError> {
         let file: CaseFile = toml::from_str(text).map_err(|e| syntax_error(text, &e))?;
         validate(&file)?;
-        Ok(Case { name: file.name.clone().unwrap_or_else(|| default_name.to_string()), source: text.to_string(), file })
+        let name = file.name.clone().unwrap_or_else(|| default_name.to_string());
+        Ok(Case { name, source: text.to_string(), overrides: Vec::new(), file })
     }
 
     /// Superficial inflow speed the fluid starts at, m/s: `inflow_velocity`,
@@ -82,6 +88,19 @@ impl Case {
             (None, Some(dp), Some(filter)) if filter.resistance > 0.0 => dp / (fluid.viscosity * filter.resistance),
             _ => 0.0,
         }
+    }
+
+    /// Particles at the start, as the particle blocks give them.
+    pub fn estimated_particles(&self) -> usize {
+        self.file
+            .particles
+            .iter()
+            .map(|b| match b {
+                ParticleBlock::Explicit { positions, .. } => positions.len(),
+                ParticleBlock::Column { count, .. } | ParticleBlock::RandomFill { count, .. } => *count,
+                ParticleBlock::Lattice { counts, .. } => counts.iter().product(),
+            })
+            .sum()
     }
 
     /// The material index of `name`.

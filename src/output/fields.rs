@@ -341,6 +341,9 @@ fn define(
          reaches cake_solid_fraction",
     )?;
     file.add_attribute("case", case.source.as_str())?;
+    if !case.overrides.is_empty() {
+        file.add_attribute("overrides", case.overrides.join(" "))?;
+    }
     Ok(())
 }
 

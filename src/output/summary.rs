@@ -76,9 +76,12 @@ pub struct CheckpointRecord {
     pub write_seconds: f64,
 }
 
-/// How a run came to its end: where it was resumed, what it checkpointed.
+/// How a run came to its end: the overrides it ran with, where it was
+/// resumed, what it checkpointed.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct RunHistory {
+    /// The `--set KEY=VALUE` overrides over the case file.
+    pub overrides: Vec<String>,
     /// Each resume: the checkpoint's simulated time (s) and steps.
     pub resumes: Vec<(f64, u64)>,
     /// Checkpoints written since the start (over every resume).
@@ -164,6 +167,7 @@ pub fn write_summary(
             "fluid_coupling": c.fluid_coupling.as_secs_f64(),
         },
         "fluid": sim.fluid().map(fluid_summary),
+        "overrides": history.overrides,
         "resumed_from": history.resumes.iter().map(|&(t, steps)| json!({"time_s": t, "steps": steps})).collect::<Vec<_>>(),
         "checkpoints": {
             "written": history.checkpoints_written,
