@@ -61,6 +61,8 @@ pub struct RunPosition {
     pub files: Vec<(String, u64)>,
     /// Time slices in `fields.nc` (None: no fields).
     pub field_slices: Option<u64>,
+    /// ParaView frames written (None: no VTK output).
+    pub vtk_frames: Option<u64>,
     /// Each earlier resume: simulated time (s) and steps it resumed at.
     pub resumes: Vec<(f64, u64)>,
     /// Checkpoints written before this one (over every resume).
@@ -137,6 +139,7 @@ fn encode_position(out: &mut Encoder, position: &RunPosition) {
         out.value(*length);
     }
     out.option(position.field_slices);
+    out.option(position.vtk_frames);
     let (times, steps): (Vec<f64>, Vec<u64>) = position.resumes.iter().copied().unzip();
     out.values(&times);
     out.values(&steps);
@@ -155,6 +158,7 @@ fn decode_position(input: &mut Decoder) -> Result<RunPosition, StateError> {
         files.push((input.str()?, input.value()?));
     }
     let field_slices = input.option()?;
+    let vtk_frames = input.option()?;
     let times: Vec<f64> = input.values()?;
     let steps: Vec<u64> = input.values()?;
     let checkpoints_written = input.value()?;
@@ -165,6 +169,7 @@ fn decode_position(input: &mut Decoder) -> Result<RunPosition, StateError> {
         wall,
         files,
         field_slices,
+        vtk_frames,
         resumes: times.into_iter().zip(steps).collect(),
         checkpoints_written,
     })

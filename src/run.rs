@@ -9,7 +9,7 @@ use crate::checkpoint::{self, Checkpoint, CheckpointError, Resumed, RunPosition,
 use crate::diagnostics::{self, Snapshot};
 use crate::layer::LayerDiagnostics;
 use crate::output::{
-    self, CheckpointRecord, FieldsWriter, LayerSeries, Outcome, OutputError, RunHistory, SeriesWriter,
+    self, CheckpointRecord, FieldsWriter, LayerSeries, Outcome, OutputError, RunHistory, SeriesWriter, VtkWriter,
 };
 use crate::simulation::{Blowup, RunOptions, Simulation};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -120,14 +120,15 @@ impl LayerOutput {
         Ok(Some(LayerOutput { series: LayerSeries::create(dir)?, fields, last: None }))
     }
 
-    fn record(&mut self, sim: &Simulation) -> Result<(), OutputError> {
-        let Some(state) = sim.measure_layer() else { return Ok(()) };
+    /// Records the layer now; returns its porosity per cell.
+    fn record(&mut self, sim: &Simulation) -> Result<Option<Vec<f64>>, OutputError> {
+        let Some(state) = sim.measure_layer() else { return Ok(None) };
         self.series.record(&state.diagnostics)?;
         if let Some(fields) = &mut self.fields {
             fields.record(sim, &state)?;
         }
         self.last = Some(state.diagnostics);
-        Ok(())
+        Ok(Some(state.porosity))
     }
 
     fn close(self) -> Result<Option<LayerDiagnostics>, OutputError> {
@@ -145,13 +146,15 @@ type FileLengths = Vec<(String, u64)>;
 struct Outputs {
     series: SeriesWriter,
     layer: Option<LayerOutput>,
+    vtk: Option<VtkWriter>,
 }
 
 impl Outputs {
     fn create(dir: &Path, case: &Case, sim: &Simulation, force: bool) -> Result<Outputs, OutputError> {
         let spec = &case.file.output;
         let series = SeriesWriter::create(dir, spec.positions, spec.contacts)?;
-        Ok(Outputs { series, layer: LayerOutput::create(dir, case, sim, force)? })
+        let vtk = if spec.vtk { Some(VtkWriter::create(dir, sim.layer().is_some())?) } else { None };
+        Ok(Outputs { series, layer: LayerOutput::create(dir, case, sim, force)?, vtk })
     }
 
     /// The files of a run in `dir` cut back to where they stood at
@@ -192,20 +195,28 @@ impl Outputs {
             fields,
             last: sim.measure_layer().map(|state| state.diagnostics),
         });
-        Ok(Outputs { series, layer })
+        let vtk = match position.vtk_frames {
+            Some(frames) => Some(VtkWriter::reopen(dir, sim.layer().is_some(), frames as usize)?),
+            None => None,
+        };
+        Ok(Outputs { series, layer, vtk })
     }
 
     fn record(&mut self, sim: &Simulation, measured: &Snapshot) -> Result<(), OutputError> {
         self.series.record(sim, measured)?;
-        if let Some(layer) = &mut self.layer {
-            layer.record(sim)?;
+        let porosity = match &mut self.layer {
+            Some(layer) => layer.record(sim)?,
+            None => None,
+        };
+        if let Some(vtk) = &mut self.vtk {
+            vtk.record(sim, measured, porosity.as_deref())?;
         }
         Ok(())
     }
 
     /// Syncs the files to disk: their lengths (name, bytes) and the time
     /// slices of `fields.nc`.
-    fn sync(&mut self) -> Result<(FileLengths, Option<u64>), OutputError> {
+    fn sync(&mut self) -> Result<(FileLengths, Option<u64>, Option<u64>), OutputError> {
         let mut files = self.series.sync()?;
         let mut slices = None;
         if let Some(layer) = &mut self.layer {
@@ -215,7 +226,7 @@ impl Outputs {
                 slices = Some(fields.slices() as u64);
             }
         }
-        Ok((files, slices))
+        Ok((files, slices, self.vtk.as_ref().map(|v| v.frames() as u64)))
     }
 }
 
@@ -393,7 +404,7 @@ impl Runner<'_> {
     /// Where the loop and the files stand now (at the end of an output
     /// iteration, with the files synced to disk).
     fn position(&mut self, started: Instant) -> Result<RunPosition, OutputError> {
-        let (files, field_slices) = self.outputs.sync()?;
+        let (files, field_slices, vtk_frames) = self.outputs.sync()?;
         Ok(RunPosition {
             next_output: self.next_output,
             recorded: self.recorded,
@@ -401,6 +412,7 @@ impl Runner<'_> {
             wall: self.wall(started).as_secs_f64(),
             files,
             field_slices,
+            vtk_frames,
             resumes: self.history.resumes.clone(),
             checkpoints_written: self.history.checkpoints_written,
         })

@@ -136,6 +136,16 @@ fn assert_resume_is_exact(name: &str, text: &str, stop: Stop) -> (u64, usize) {
             compared += 1;
         }
     }
+    if whole.join("particles.pvd").exists() {
+        assert!(folder_bytes(&whole.join("vtk")).len() > 2, "{name}: no frames");
+        let frames = |dir: &Path| -> Vec<Vec<u8>> {
+            let mut files = vec![std::fs::read(dir.join("particles.pvd")).expect("pvd")];
+            files.extend(folder_bytes(&dir.join("vtk")).into_iter().map(|(_, bytes)| bytes));
+            files
+        };
+        assert!(frames(&whole) == frames(&parted), "{name}: the ParaView frames differ after the resume");
+        compared += 1;
+    }
     if whole.join("fields.nc").exists() {
         assert!(field_bits(&whole) == field_bits(&parted), "{name}: fields.nc differs after the resume");
         compared += 1;
@@ -175,10 +185,10 @@ fn cohesive_bed() -> String {
     shortened("cohesive_bed", 0.06, 2.0e-3, 1.0e-2)
 }
 
-/// `cake_growth` (coupled, inflow, filter medium, the feed, fields.nc) to
-/// 0.1 s.
+/// `cake_growth` (coupled, inflow, filter medium, the feed, fields.nc,
+/// ParaView frames) to 0.1 s.
 fn cake_growth() -> String {
-    shortened("cake_growth", 0.1, 5.0e-3, 2.0e-2)
+    crate::common::with_output_line(&shortened("cake_growth", 0.1, 5.0e-3, 2.0e-2), "vtk = true")
 }
 
 #[test]

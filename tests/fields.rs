@@ -283,3 +283,26 @@ fn fields_nc_is_cf_clean_by_the_compliance_checker() {
         assert_eq!(warnings, 0, "{label}: the compliance checker found warnings");
     }
 }
+
+/// `[output] vtk = true` on `cake_growth` (coupled, fed) to 0.05 s: VTK's
+/// own XML readers (tests/vtk_check.py) read every frame the collections
+/// list, at the output times, and the last holds final_state.csv and the
+/// porosity and pressure of fields.nc's last slice.
+#[test]
+fn paraview_frames_read_back_with_vtk_as_the_other_outputs() {
+    let dir = scratch("fields", "vtk");
+    let text = crate::common::shipped_case(
+        "cake_growth",
+        &[("end_time", "end_time = 5.0e-2".into()), ("fields", "fields = true\nvtk = true".into())],
+    );
+    let case = dir.join("cake.toml");
+    std::fs::write(&case, text).expect("write case");
+    let out = dir.join("out");
+    let run = sedem(&["run", case.to_str().expect("utf-8"), "--out", out.to_str().expect("utf-8"), "--quiet"]);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/vtk_check.py");
+    let check = Command::new("python3").arg(&script).arg(&out).output().expect("python3 runs");
+    let report = String::from_utf8_lossy(&check.stdout);
+    assert!(check.status.success(), "{report}{}", String::from_utf8_lossy(&check.stderr));
+    println!("{report}");
+}

@@ -630,6 +630,11 @@ pub struct OutputSpec {
     /// Slab thickness of `porosity_profile`, m (default a tenth of the
     /// smallest diameter).
     pub profile_resolution: Option<f64>,
+    /// Write ParaView frames: `vtk/particles_NNNNNN.vtu` and, where the run
+    /// has a grid, `vtk/fluid_NNNNNN.vti`, with `particles.pvd` and
+    /// `fluid.pvd`, one frame per output time.
+    #[serde(default)]
+    pub vtk: bool,
     /// Simulated time between checkpoints, s (default ten output
     /// intervals): one is written at the first output at or after each
     /// multiple of it, and at the end, on Ctrl-C and on a failure.

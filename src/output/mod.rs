@@ -5,6 +5,7 @@
 //! - `summary.json`: wall time, steps, throughput, energies, stage timings;
 //! - `layer.csv`, `fields.nc`: the filtration layer's diagnostics and its
 //!   porosity fields (NetCDF), in cases that measure a layer;
+//! - `particles.pvd`, `fluid.pvd`, `vtk/`: ParaView frames (opt-in);
 //! - `checkpoints/`: the newest two checkpoints ([`crate::checkpoint`]).
 //!
 //! Rows and slices are flushed as they are written, so an interrupted run
@@ -13,16 +14,18 @@
 mod fields;
 mod series;
 mod summary;
+mod vtk;
 
 pub use fields::{FIELDS_FILE, FieldsWriter};
 pub use series::{LayerSeries, SeriesWriter, check_lengths, write_final_state};
 pub use summary::{CheckpointRecord, Outcome, RunHistory, write_summary};
+pub use vtk::{VTK_FOLDER, VtkWriter, write_fluid, write_particles};
 
 use std::io;
 use std::path::{Path, PathBuf};
 
 /// Files that mark a folder as holding a previous run.
-const RUN_FILES: [&str; 8] = [
+const RUN_FILES: [&str; 9] = [
     "series.csv",
     "positions.csv",
     "contacts.csv",
@@ -30,6 +33,7 @@ const RUN_FILES: [&str; 8] = [
     "summary.json",
     "layer.csv",
     "fields.nc",
+    "particles.pvd",
     crate::checkpoint::FOLDER,
 ];
 
