@@ -37,18 +37,24 @@ centres = vtk_to_numpy(grid.GetPoints().GetData())
 diameters = vtk_to_numpy(grid.GetPointData().GetArray("diameter"))
 speeds = np.linalg.norm(vtk_to_numpy(grid.GetPointData().GetArray("velocity")), axis=1)
 
-_, fluid_file = last_frame("fluid")
-image_reader = vtk.vtkXMLImageDataReader()
-image_reader.SetFileName(fluid_file)
-image_reader.Update()
-image = image_reader.GetOutput()
-nx, ny, nz = (n - 1 for n in image.GetDimensions())
-(ox, oy, oz), (hx, hy, hz) = image.GetOrigin(), image.GetSpacing()
-porosity = vtk_to_numpy(image.GetCellData().GetArray("porosity")).reshape(nz, ny, nx).mean(axis=1)
-
 fig, ax = plt.subplots(figsize=(4.6, 7.5))
-field = ax.imshow(porosity, origin="lower", extent=(ox, ox + nx * hx, oz, oz + nz * hz), cmap="Greys_r",
-                  vmin=0.3, vmax=1.0, aspect="equal")
+try:
+    _, fluid_file = last_frame("fluid")
+except FileNotFoundError:
+    fluid_file = None  # a run without a grid: the particles alone
+if fluid_file:
+    image_reader = vtk.vtkXMLImageDataReader()
+    image_reader.SetFileName(fluid_file)
+    image_reader.Update()
+    image = image_reader.GetOutput()
+    nx, ny, nz = (n - 1 for n in image.GetDimensions())
+    (ox, oy, oz), (hx, hy, hz) = image.GetOrigin(), image.GetSpacing()
+    porosity = vtk_to_numpy(image.GetCellData().GetArray("porosity")).reshape(nz, ny, nx).mean(axis=1)
+    field = ax.imshow(porosity, origin="lower", extent=(ox, ox + nx * hx, oz, oz + nz * hz), cmap="Greys_r",
+                      vmin=0.3, vmax=1.0, aspect="equal")
+    fig.colorbar(field, ax=ax, shrink=0.8, orientation="horizontal", pad=0.08, label="cell porosity (mean over y)")
+else:
+    ax.set_aspect("equal")
 order = np.argsort(centres[:, 1])
 discs = EllipseCollection(diameters[order], diameters[order], np.zeros(len(order)), units="xy",
                           offsets=centres[order][:, [0, 2]], offset_transform=ax.transData,
@@ -56,8 +62,9 @@ discs = EllipseCollection(diameters[order], diameters[order], np.zeros(len(order
 # A few fast particles (fed ones, a rearranging cake) would take the scale.
 discs.set_clim(0.0, np.percentile(speeds, 98) * 1e3)
 ax.add_collection(discs)
+if not fluid_file:
+    ax.autoscale_view()
 fig.colorbar(discs, ax=ax, shrink=0.6, pad=0.03, label="particle speed (mm/s)")
-fig.colorbar(field, ax=ax, shrink=0.8, orientation="horizontal", pad=0.08, label="cell porosity (mean over y)")
 ax.set_xlabel("x (m)")
 ax.set_ylabel("z (m)")
 ax.set_title(f"t = {time:.3f} s: {len(speeds)} particles", fontsize=9)

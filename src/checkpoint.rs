@@ -436,6 +436,14 @@ pub fn case_to_resume(checkpoint: &Checkpoint, given: Option<&Case>, force: bool
     if changed.is_empty() {
         return Ok(Resumed { case: stored, end, changed: false });
     }
+    let files: Vec<&String> = changed.iter().filter(|k| FILE_KEYS.contains(&k.as_str())).collect();
+    if !files.is_empty() {
+        return Err(CaseError::new(
+            files.iter().map(|k| k.as_str()).collect::<Vec<_>>().join(", "),
+            "these keys choose the run's output files, which a resume continues as they are",
+            "restore them (also with --force), or start the run anew with --force and without --resume",
+        ));
+    }
     if force {
         return Ok(Resumed { case: given.clone(), end, changed: true });
     }
@@ -447,6 +455,10 @@ pub fn case_to_resume(checkpoint: &Checkpoint, given: Option<&Case>, force: bool
          run of one case)",
     ))
 }
+
+/// The keys that choose which output files a run writes: a resume, even a
+/// forced one, keeps them.
+const FILE_KEYS: [&str; 4] = ["output.positions", "output.contacts", "output.fields", "output.vtk"];
 
 /// The keys a resume may change without `--force`: neither the trajectory
 /// nor the set of output files depends on them.

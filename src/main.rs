@@ -354,6 +354,11 @@ fn run_command(what: What, flags: RunFlags) -> ExitCode {
         }
         Err(e @ (RunError::Case(_) | RunError::Output(_) | RunError::Checkpoint(_))) => {
             eprintln!("{e}");
+            if let (RunError::Case(_), What::Run(case)) = (&e, &what)
+                && !case.overrides.is_empty()
+            {
+                eprintln!("  (the case with --set {})", case.overrides.join(" --set "));
+            }
             ExitCode::from(2)
         }
         Err(e @ RunError::Blowup(_, good)) => {
@@ -380,6 +385,9 @@ fn check_command(path: PathBuf, set: &[String]) -> ExitCode {
         Ok(s) => s,
         Err(e) => {
             eprintln!("{e}");
+            if !case.overrides.is_empty() {
+                eprintln!("  (the case with --set {})", case.overrides.join(" --set "));
+            }
             return ExitCode::from(2);
         }
     };

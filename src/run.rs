@@ -153,7 +153,8 @@ impl Outputs {
     fn create(dir: &Path, case: &Case, sim: &Simulation, force: bool) -> Result<Outputs, OutputError> {
         let spec = &case.file.output;
         let series = SeriesWriter::create(dir, spec.positions, spec.contacts)?;
-        let vtk = if spec.vtk { Some(VtkWriter::create(dir, sim.layer().is_some())?) } else { None };
+        let grid = sim.layer().is_some() || sim.fluid().is_some();
+        let vtk = if spec.vtk { Some(VtkWriter::create(dir, grid)?) } else { None };
         Ok(Outputs { series, layer: LayerOutput::create(dir, case, sim, force)?, vtk })
     }
 
@@ -163,6 +164,9 @@ impl Outputs {
         output::check_lengths(dir, &position.files)?;
         if let Some(slices) = position.field_slices {
             FieldsWriter::check_slices(dir, slices as usize)?;
+        }
+        if let Some(frames) = position.vtk_frames {
+            VtkWriter::listed_times(dir, frames as usize)?;
         }
         // The NetCDF copy is made first: it is the step that can fail on a
         // sound folder, and until it is put in place nothing is cut.
@@ -195,8 +199,9 @@ impl Outputs {
             fields,
             last: sim.measure_layer().map(|state| state.diagnostics),
         });
+        let grid = sim.layer().is_some() || sim.fluid().is_some();
         let vtk = match position.vtk_frames {
-            Some(frames) => Some(VtkWriter::reopen(dir, sim.layer().is_some(), frames as usize)?),
+            Some(frames) => Some(VtkWriter::reopen(dir, grid, frames as usize)?),
             None => None,
         };
         Ok(Outputs { series, layer, vtk })

@@ -4,7 +4,7 @@
 
 use crate::case::{Case, CaseError, Override};
 use crate::run::{self, RunError, RunReport, RunSettings};
-use crate::simulation::RunOptions;
+use crate::simulation::{RunOptions, Simulation};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -116,9 +116,24 @@ pub struct SweepReport {
 }
 
 /// Runs every variant of `axes` over `case` and writes `sweep.csv`. Every
-/// variant is validated before the first runs.
+/// variant is validated, and its start built, before the first runs; an
+/// earlier sweep's table in the folder is kept unless `force`.
 pub fn sweep(case: &Case, axes: &[Axis], settings: &SweepSettings) -> Result<SweepReport, CaseError> {
+    let table = settings.out_dir.join("sweep.csv");
+    if table.exists() && !settings.force {
+        return Err(CaseError::new(
+            table.display().to_string(),
+            "an earlier sweep's table is there",
+            "pass --out with another folder, or --force to replace that sweep's runs",
+        ));
+    }
     let variants = variants(case, axes)?;
+    for variant in &variants {
+        if let Err(e) = Simulation::new(&variant.case, RunOptions::default()) {
+            let values: Vec<String> = variant.overrides.iter().map(Override::to_string).collect();
+            return Err(CaseError::new(format!("{} (with --set {})", e.key, values.join(" --set ")), e.problem, e.fix));
+        }
+    }
     let count = variants.len();
     let next = AtomicUsize::new(0);
     let outcomes: Mutex<Vec<Option<Outcome>>> = Mutex::new((0..count).map(|_| None).collect());

@@ -533,6 +533,13 @@ fn a_forced_resume_takes_the_changed_case_and_an_extension_keeps_every_output() 
     let (a, b) = (std::fs::read(plain.join("final_state.csv")), std::fs::read(soft.join("final_state.csv")));
     assert!(a.expect("final state") != b.expect("final state"), "a softer modulus changed nothing");
 
+    // The output files a run writes are kept by a resume, forced or not.
+    let fewer = replace_lines(&longer, "positions", "positions = false");
+    let case = dir.join("fewer.toml");
+    std::fs::write(&case, &fewer).expect("write the case");
+    let refused = sedem(&["run", path(&case), "--out", path(&plain), "--resume", "--force"]).output().expect("start");
+    assert_refused(refused, &["output.positions", "output files"]);
+
     let frictional = start("frictional");
     let laws = replace_lines(&longer, "modulus", "modulus = 1.0e11\nfriction = 0.3\nrolling_friction = 0.1")
         + "\n[contact]\ntangential = \"mindlin\"\nrolling = \"epsd\"\n";

@@ -305,4 +305,19 @@ fn paraview_frames_read_back_with_vtk_as_the_other_outputs() {
     let report = String::from_utf8_lossy(&check.stdout);
     assert!(check.status.success(), "{report}{}", String::from_utf8_lossy(&check.stderr));
     println!("{report}");
+    // A forced rerun without frames leaves none of the old ones.
+    let rerun = sedem(&[
+        "run",
+        case.to_str().expect("utf-8"),
+        "--out",
+        out.to_str().expect("utf-8"),
+        "--quiet",
+        "--force",
+        "--set",
+        "output.vtk=false",
+    ]);
+    assert!(rerun.status.success(), "{}", String::from_utf8_lossy(&rerun.stderr));
+    for old in ["particles.pvd", "fluid.pvd", "vtk"] {
+        assert!(!out.join(old).exists(), "{old} of the replaced run is left");
+    }
 }

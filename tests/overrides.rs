@@ -131,7 +131,15 @@ fn a_sweep_runs_the_grid_and_tabulates_it() {
     assert!(value(3, steps) < value(4, steps), "the softer run took no fewer steps (its collisions are longer)");
     assert!((1..5).all(|r| value(r, overlap) >= 0.0), "{table}");
 
-    let refused = sedem(&["sweep", path(&case), "--out", path(&dir.join("bad")), "--set", "fluid.viscosity=1e-3,-1"]);
-    assert_eq!(refused.status.code(), Some(2));
-    assert!(!dir.join("bad").join("run_000").exists(), "a sweep with a bad variant started runs");
+    // A variant the case file accepts but its start refuses (a fixed step
+    // above the stability bound), and one the file refuses: no run starts.
+    for bad in ["run.time_step=auto,1e-3", "fluid.viscosity=1e-3,-1"] {
+        let refused = sedem(&["sweep", path(&case), "--out", path(&dir.join("bad")), "--set", bad]);
+        assert_eq!(refused.status.code(), Some(2), "{bad}: {}", String::from_utf8_lossy(&refused.stderr));
+        assert!(!dir.join("bad").join("run_000").exists(), "{bad}: a sweep with a bad variant started runs");
+    }
+    // The same sweep again keeps the table unless --force.
+    let again = sedem(&["sweep", path(&case), "--out", path(&out), "--set", "run.end_time=1e-2"]);
+    assert_eq!(again.status.code(), Some(2), "{}", String::from_utf8_lossy(&again.stderr));
+    assert_eq!(std::fs::read_to_string(out.join("sweep.csv")).expect("sweep.csv"), table, "the table was replaced");
 }

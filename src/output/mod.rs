@@ -65,10 +65,20 @@ pub fn prepare_folder(dir: &Path, force: bool) -> Result<(), OutputError> {
         });
     }
     // A replaced run's checkpoints would otherwise be resumed in place of
-    // the new run's.
-    let checkpoints = dir.join(crate::checkpoint::FOLDER);
-    if force && checkpoints.is_dir() {
-        std::fs::remove_dir_all(&checkpoints).map_err(|e| io_error(&checkpoints, e))?;
+    // the new run's, and its frames be listed beside the new ones.
+    if force {
+        for folder in [crate::checkpoint::FOLDER, VTK_FOLDER] {
+            let path = dir.join(folder);
+            if path.is_dir() {
+                std::fs::remove_dir_all(&path).map_err(|e| io_error(&path, e))?;
+            }
+        }
+        for file in ["particles.pvd", "fluid.pvd"] {
+            let path = dir.join(file);
+            if path.exists() {
+                std::fs::remove_file(&path).map_err(|e| io_error(&path, e))?;
+            }
+        }
     }
     std::fs::create_dir_all(dir).map_err(|e| OutputError {
         path: dir.to_path_buf(),

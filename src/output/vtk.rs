@@ -121,10 +121,14 @@ pub fn write_particles(path: &Path, sim: &Simulation, snap: &Snapshot) -> Result
     write_xml(path, &head, &[("Points", &[points]), ("Cells", &cells), ("PointData", &data)], tail)
 }
 
-/// Writes the grid fields of `sim` at `porosity` (per cell) to `path`.
-pub fn write_fluid(path: &Path, sim: &Simulation, porosity: &[f64]) -> Result<(), OutputError> {
-    let Some(spec) = sim.layer() else { return Ok(()) };
-    let grid = &spec.grid;
+/// Writes the grid fields of `sim` to `path`: the layer's `porosity` (per
+/// cell) where it measures one, else the coupled fluid's.
+pub fn write_fluid(path: &Path, sim: &Simulation, porosity: Option<&[f64]>) -> Result<(), OutputError> {
+    let (grid, porosity) = match (sim.layer(), sim.fluid(), porosity) {
+        (Some(spec), _, Some(porosity)) => (&spec.grid, porosity),
+        (_, Some(fluid), _) => (&fluid.grid, fluid.porosity.as_slice()),
+        _ => return Ok(()),
+    };
     let [nx, ny, nz] = grid.cells;
     let mut data = vec![floats("porosity", porosity.iter().copied())];
     if let Some(fluid) = sim.fluid() {
@@ -159,11 +163,14 @@ impl VtkWriter {
         Ok(VtkWriter { dir: dir.to_path_buf(), times: Vec::new(), fluid })
     }
 
-    /// Takes up the first `frames` frames of a run in `dir` at the times
-    /// `particles.pvd` lists (a resume); later frames are removed.
-    pub fn reopen(dir: &Path, fluid: bool, frames: usize) -> Result<VtkWriter, OutputError> {
+    /// The frame times `particles.pvd` in `dir` lists, checked to be at
+    /// least `frames` (before a resume cuts anything).
+    pub fn listed_times(dir: &Path, frames: usize) -> Result<Vec<f64>, OutputError> {
         let pvd = dir.join("particles.pvd");
-        let text = std::fs::read_to_string(&pvd).map_err(|e| io_error(&pvd, e))?;
+        let text = std::fs::read_to_string(&pvd).map_err(|e| OutputError {
+            path: pvd.clone(),
+            message: format!("cannot read it ({e}): the run folder no longer holds the frames of its checkpoint"),
+        })?;
         let times: Vec<f64> =
             text.lines().filter_map(|l| l.split("timestep=\"").nth(1)?.split('"').next()?.parse().ok()).collect();
         if times.len() < frames {
@@ -172,10 +179,20 @@ impl VtkWriter {
                 message: format!("it lists {} frames, fewer than the {frames} of the checkpoint", times.len()),
             });
         }
+        Ok(times)
+    }
+
+    /// Takes up the first `frames` frames of a run in `dir` (a resume);
+    /// every later frame file is removed.
+    pub fn reopen(dir: &Path, fluid: bool, frames: usize) -> Result<VtkWriter, OutputError> {
+        let times = Self::listed_times(dir, frames)?;
         let writer = VtkWriter { dir: dir.to_path_buf(), times: times[..frames].to_vec(), fluid };
-        for k in frames..times.len() {
-            for kind in ["particles", "fluid"] {
-                let _ = std::fs::remove_file(writer.frame(kind, k));
+        let folder = dir.join(VTK_FOLDER);
+        for entry in std::fs::read_dir(&folder).map_err(|e| io_error(&folder, e))?.filter_map(Result::ok) {
+            let name = entry.file_name().to_string_lossy().into_owned();
+            let index = name.split(['_', '.']).nth(1).and_then(|k| k.parse::<usize>().ok());
+            if index.is_some_and(|k| k >= frames) {
+                std::fs::remove_file(entry.path()).map_err(|e| io_error(&entry.path(), e))?;
             }
         }
         writer.write_collections()?;
@@ -195,7 +212,7 @@ impl VtkWriter {
     pub fn record(&mut self, sim: &Simulation, snap: &Snapshot, porosity: Option<&[f64]>) -> Result<(), OutputError> {
         let k = self.times.len();
         write_particles(&self.frame("particles", k), sim, snap)?;
-        if let (true, Some(porosity)) = (self.fluid, porosity) {
+        if self.fluid {
             write_fluid(&self.frame("fluid", k), sim, porosity)?;
         }
         self.times.push(sim.time());
