@@ -147,6 +147,20 @@ struct CommonFlags {
     checkpoint_wall: Option<f64>,
 }
 
+/// Sets `flag` on Ctrl-C or SIGTERM, saying `what` happens next; a second
+/// one exits at once (code 130).
+fn on_interrupt(flag: &Arc<AtomicBool>, what: &'static str) {
+    let flag = flag.clone();
+    if let Err(e) = ctrlc::set_handler(move || {
+        eprintln!("\ninterrupted: {what} (Ctrl-C again to kill at once)");
+        if flag.swap(true, Ordering::Relaxed) {
+            std::process::exit(130);
+        }
+    }) {
+        eprintln!("warning: no Ctrl-C handler ({e}); an interrupt kills the run at once");
+    }
+}
+
 /// Particles below which the rayon pool costs more than it saves.
 const PARALLEL_THRESHOLD: usize = 4096;
 
@@ -225,15 +239,7 @@ fn sweep_command(
         parallel_threshold: PARALLEL_THRESHOLD,
         interrupt: Arc::new(AtomicBool::new(false)),
     };
-    let flag = settings.interrupt.clone();
-    if let Err(e) = ctrlc::set_handler(move || {
-        eprintln!("\ninterrupted: the runs going stop at their next output; no new one starts");
-        if flag.swap(true, Ordering::Relaxed) {
-            std::process::exit(130);
-        }
-    }) {
-        eprintln!("warning: no Ctrl-C handler ({e})");
-    }
+    on_interrupt(&settings.interrupt, "the runs going stop at their next output; no new one starts");
     match sweep::sweep(&case, &axes, &settings) {
         Ok(report) => {
             println!(
@@ -311,15 +317,7 @@ fn run_command(what: What, flags: RunFlags) -> ExitCode {
         interrupt: Arc::new(AtomicBool::new(false)),
         checkpoint_wall,
     };
-    let flag = settings.interrupt.clone();
-    if let Err(e) = ctrlc::set_handler(move || {
-        eprintln!("\ninterrupted: stopping at the next output time with a checkpoint (Ctrl-C again to kill at once)");
-        if flag.swap(true, Ordering::Relaxed) {
-            std::process::exit(130);
-        }
-    }) {
-        eprintln!("warning: no Ctrl-C handler ({e}); an interrupt kills the run between outputs");
-    }
+    on_interrupt(&settings.interrupt, "stopping at the next output time with a checkpoint");
     let (name, result) = match &what {
         What::Run(case) => (case.name.clone(), pool.install(|| run::run(case, &settings))),
         What::Resume(checkpoint, case) => {
