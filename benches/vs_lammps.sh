@@ -38,7 +38,7 @@ for round in $(seq "$rounds"); do
       lammps "$np" "$window" "out/log.$round.${np}p.w$w"
       extra=""; [ "$window" = touching ] && extra=touching
       # Window w's rows are numbered as its segments after the earlier windows'.
-      cargo bench --bench throughput -- "$size" "$seg" "$np" "$steps" $extra 2>/dev/null | grep -E '^ +[0-9]' |
+      cargo bench --bench throughput -- "$size" "$seg" "$np" "$steps" $extra 2>/dev/null | grep -E '^ *[0-9]' |
         awk -v off=$(( (w - 1) * seg )) '{ $3 = $3 + off; print }' >> "$peer/out/sedem.$round.$np"
     done
   done
