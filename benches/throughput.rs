@@ -4,11 +4,12 @@
 //! time went (the simulation's sampled stage counters), and the bytes of
 //! arrays a step reads and writes per particle (each element once).
 //!
-//!     cargo bench --bench throughput -- [10k|100k|1m] [segments] [threads] [steps] [touching]
+//!     cargo bench --bench throughput -- [10k|100k|1m] [segments] [threads] [steps] [touching] [compensated]
 //!
 //! (threads: 1 or 2, both by default; steps per segment, 20,000 by
 //! default; `touching` starts from a lattice of touching spheres, spacing
-//! 1.01 d, that compacts under gravity from its first step.)
+//! 1.01 d, that compacts under gravity from its first step; `compensated`
+//! gives the centres a low-order part, which the scene does not need.)
 //!
 //! `benches/vs_lammps.sh` runs it beside LAMMPS on the same machine.
 
@@ -16,27 +17,15 @@ use sedem::case::Case;
 use sedem::simulation::{Counters, RunOptions, Simulation};
 use std::time::{Duration, Instant};
 
-const CASE: &str = include_str!("../cases/settle_big.toml");
+#[path = "common/settle_scene.rs"]
+mod settle_scene;
+use settle_scene::settle_scene;
+
 /// Lattice spacing of the scene, m.
 const SPACING: f64 = 1.1e-4;
 
 /// Lattice spacing of the touching variant, m.
 const TOUCHING: f64 = 1.01e-4;
-
-fn scene(nx: usize, ny: usize, nz: usize, touching: bool) -> String {
-    let a = if touching { TOUCHING } else { SPACING };
-    let box_line = format!("max = [{:e}, {:e}, {:e}]", nx as f64 * a, ny as f64 * a, (nz + 2) as f64 * a);
-    let text = CASE
-        .replace("max = [2.2e-3, 2.2e-3, 2.97e-3]", &box_line)
-        .replace("counts = [20, 20, 25]", &format!("counts = [{nx}, {ny}, {nz}]"));
-    if touching {
-        text.replace("spacing = 1.1e-4", &format!("spacing = {a:e}"))
-            .replace("origin = [5.5e-5, 5.5e-5, 5.5e-5]", &format!("origin = [{0:e}, {0:e}, {0:e}]", 0.5 * a))
-            .replace("jitter = 0.05", "jitter = 0.0")
-    } else {
-        text
-    }
-}
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).filter(|a| a != "--bench").collect();
@@ -47,13 +36,18 @@ fn main() {
         None => vec![1, 2],
     };
     let steps_per_segment: u64 = args.get(3).and_then(|s| s.parse().ok()).unwrap_or(20_000);
-    let touching = args.get(4).is_some_and(|s| s == "touching");
+    let variant = |word: &str| args.iter().skip(4).any(|a| a == word);
+    let touching = variant("touching");
     let (nx, ny, nz) = match size {
         "1m" => (100, 100, 100),
         "100k" => (100, 40, 25),
         _ => (20, 20, 25),
     };
-    let case = Case::parse(&scene(nx, ny, nz, touching), "settle_big").expect("the shipped scene is valid");
+    let mut text = settle_scene([nx, ny, nz], if touching { TOUCHING } else { SPACING }, false);
+    if variant("compensated") {
+        text = text.replace("[run]\n", "[run]\nposition_precision = \"compensated\"\n");
+    }
+    let case = Case::parse(&text, "settle_big").expect("the shipped scene is valid");
     let segment_time = steps_per_segment as f64 * 5.0e-7;
     println!(
         "{:>7} {:>7} {:>4} {:>7} {:>9} {:>13} {:>9} {:>13} {:>14} {:>12} {:>12}",

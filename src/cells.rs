@@ -90,33 +90,49 @@ impl CellGrid {
     #[inline(always)]
     pub fn neighbors(&self, c: usize) -> NeighborCells {
         let at = [c % self.dims[0], (c / self.dims[0]) % self.dims[1], c / (self.dims[0] * self.dims[1])];
-        // Per axis the (wrapped) indices -1, 0, +1 sorted and without
-        // repeats: the nested loop below then visits cells in ascending order.
-        let axis = |a: usize| -> ([usize; 3], usize) {
-            let (n, i) = (self.dims[a], at[a]);
-            let mut out = [0usize; 3];
-            let mut len = 0;
-            let mut push = |k: usize| {
-                if !out[..len].contains(&k) {
-                    out[len] = k;
-                    len += 1;
-                }
-            };
-            if i > 0 {
-                push(i - 1);
-            } else if self.periodic[a] {
-                push(n - 1);
-            }
-            push(i);
-            if i + 1 < n {
-                push(i + 1);
-            } else if self.periodic[a] {
-                push(0);
-            }
-            out[..len].sort_unstable();
-            (out, len)
-        };
-        let ((xs, nx), (ys, ny), (zs, nz)) = (axis(0), axis(1), axis(2));
+        self.around(at, [[true; 2]; 3])
+    }
+
+    /// The cells that may hold points within `reach` (m, at most a cell's
+    /// width) of `x`: its own cell and those of its neighbours whose shared
+    /// face, edge or corner lies closer than `reach`, ascending.
+    #[inline(always)]
+    pub fn neighbors_within(&self, x: &Vec3, reach: f64) -> NeighborCells {
+        let mut at = [0usize; 3];
+        let mut sides = [[true; 2]; 3];
+        for a in 0..3 {
+            (at[a], sides[a]) = self.sides_within(a, x[a], reach);
+        }
+        self.around(at, sides)
+    }
+
+    /// Along axis `a`: the index of the cells holding coordinate `x` (m),
+    /// and whether the cell below and the cell above lie closer than
+    /// `reach` (m).
+    #[inline(always)]
+    pub(crate) fn sides_within(&self, a: usize, x: f64, reach: f64) -> (usize, [bool; 2]) {
+        let k = ((x - self.origin[a]) / self.width[a]).floor();
+        let at = (k.max(0.0) as usize).min(self.dims[a] - 1);
+        let low = self.origin[a] + at as f64 * self.width[a];
+        (at, [x - low < reach, low + self.width[a] - x < reach])
+    }
+
+    /// Cells along each axis.
+    pub fn dims(&self) -> [usize; 3] {
+        self.dims
+    }
+
+    /// Width of a cell along each axis, m.
+    pub fn width(&self) -> Vec3 {
+        self.width
+    }
+
+    /// The cells at `at` and next to it along each axis: below where
+    /// `sides[a][0]`, above where `sides[a][1]`.
+    #[inline(always)]
+    fn around(&self, at: [usize; 3], sides: [[bool; 2]; 3]) -> NeighborCells {
+        let ((xs, nx), (ys, ny), (zs, nz)) =
+            (self.along(0, at[0], sides[0]), self.along(1, at[1], sides[1]), self.along(2, at[2], sides[2]));
         let mut cells = NeighborCells { cells: [0; 27], len: 0 };
         for &z in &zs[..nz] {
             for &y in &ys[..ny] {
@@ -127,6 +143,40 @@ impl CellGrid {
             }
         }
         cells
+    }
+
+    /// Along axis `a`, the (wrapped) indices i - 1 (where `sides[0]`), i
+    /// and i + 1 (where `sides[1]`), ascending and without repeats, and how
+    /// many there are: nested loops over the three axes then visit cells in
+    /// ascending order.
+    #[inline(always)]
+    pub(crate) fn along(&self, a: usize, i: usize, sides: [bool; 2]) -> ([usize; 3], usize) {
+        let n = self.dims[a];
+        let mut out = [0usize; 3];
+        let mut len = 0;
+        let mut push = |k: usize| {
+            if !out[..len].contains(&k) {
+                out[len] = k;
+                len += 1;
+            }
+        };
+        if sides[0] {
+            if i > 0 {
+                push(i - 1);
+            } else if self.periodic[a] {
+                push(n - 1);
+            }
+        }
+        push(i);
+        if sides[1] {
+            if i + 1 < n {
+                push(i + 1);
+            } else if self.periodic[a] {
+                push(0);
+            }
+        }
+        out[..len].sort_unstable();
+        (out, len)
     }
 
     /// Groups the points `x` by cell.
@@ -199,6 +249,47 @@ mod tests {
                     assert_eq!(grid.neighbors(c).as_slice(), expected, "{dims:?} {periodic:?} cell {c}");
                 }
             }
+        }
+    }
+    /// The cells within reach of a point are those of its neighbours whose
+    /// gap to it is shorter than the reach along every axis (through the
+    /// periodic faces too): every cell holding a point within reach is
+    /// among them, and a point in a cell's middle reads only its own cell.
+    #[test]
+    fn cells_within_reach_are_those_closer_than_it_along_every_axis() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        for (dims, periodic) in [([5usize, 3, 4], [true, true, false]), ([1, 2, 6], [true; 3]), ([4, 4, 4], [false; 3])]
+        {
+            let lengths = Vec3::new(dims[0] as f64, dims[1] as f64, dims[2] as f64) * 0.3;
+            let grid = CellGrid::new(Vec3::new(-1.0, 2.0, 0.5), lengths, periodic, 0.3, usize::MAX);
+            for _ in 0..2000 {
+                let x = Vec3::from_fn(|a, _| grid.origin[a] + rng.random_range(0.0..lengths[a]));
+                let reach = rng.random_range(0.0..0.3);
+                let own = grid.cell_of(&x);
+                let gap = |a: usize, o: usize| {
+                    let at = [o % dims[0], (o / dims[0]) % dims[1], o / (dims[0] * dims[1])][a];
+                    let low = grid.origin[a] + at as f64 * grid.width[a];
+                    let shifts: &[f64] = if periodic[a] { &[-1.0, 0.0, 1.0] } else { &[0.0] };
+                    shifts
+                        .iter()
+                        .map(|s| {
+                            let (lo, hi) = (low + s * lengths[a], low + grid.width[a] + s * lengths[a]);
+                            (lo - x[a]).max(x[a] - hi).max(0.0)
+                        })
+                        .fold(f64::INFINITY, f64::min)
+                };
+                let expected: Vec<u32> = grid
+                    .neighbors(own)
+                    .as_slice()
+                    .iter()
+                    .copied()
+                    .filter(|&o| (0..3).all(|a| gap(a, o as usize) < reach))
+                    .collect();
+                assert_eq!(grid.neighbors_within(&x, reach).as_slice(), expected, "{dims:?} {x:?} {reach}");
+            }
+            let middle = Vec3::from_fn(|a, _| grid.origin[a] + 0.5 * grid.width[a]);
+            assert_eq!(grid.neighbors_within(&middle, 0.1).as_slice(), [grid.cell_of(&middle) as u32]);
         }
     }
 }

@@ -379,7 +379,17 @@ fn check_command(path: PathBuf, set: &[String]) -> ExitCode {
         Ok(c) => c,
         Err(code) => return code,
     };
-    let sim = match Simulation::new(&case, RunOptions::default()) {
+    // The start as `sedem run` builds it, on all cores.
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let options =
+        RunOptions { parallel: threads > 1 && case.estimated_particles() >= PARALLEL_THRESHOLD, ..Default::default() };
+    let clock = std::time::Instant::now();
+    let built = match rayon::ThreadPoolBuilder::new().num_threads(threads).build() {
+        Ok(pool) => pool.install(|| Simulation::new(&case, options)),
+        Err(_) => Simulation::new(&case, RunOptions::default()),
+    };
+    let start_up = clock.elapsed().as_secs_f64();
+    let sim = match built {
         Ok(s) => s,
         Err(e) => {
             eprintln!("{e}");
@@ -394,6 +404,7 @@ fn check_command(path: PathBuf, set: &[String]) -> ExitCode {
     let steps = end / f.step;
     println!("case `{}` is valid", case.name);
     println!("  particles              {}", f.particles);
+    println!("  start-up               {start_up:.2} s (placement, start-up checks, first neighbour list and forces)");
     println!("  centres                {}", f.centres.reason);
     println!("  mass                   {:.4e} .. {:.4e} kg", f.mass_range.0, f.mass_range.1);
     println!("  Stokes relaxation time {:.4e} .. {:.4e} s", f.relaxation_range.0, f.relaxation_range.1);

@@ -38,15 +38,20 @@ pub(super) fn random_fill(
         }
     }
     let mut placed = FillCells::new(lo, hi, wraps, d_max, count);
+    let draw = |rng: &mut ChaCha8Rng, r: f64| {
+        Vec3::from_fn(|a, _| match wraps[a] {
+            Some(_) => rng.random_range(lo[a]..hi[a]),
+            None => rng.random_range(lo[a] + r..=hi[a] - r),
+        })
+    };
     for (n, d) in diameters.into_iter().enumerate() {
         let r = d / 2.0;
         let mut found = None;
         for _ in 0..ATTEMPTS {
-            let c = Vec3::from_fn(|a, _| match wraps[a] {
-                Some(_) => rng.random_range(lo[a]..hi[a]),
-                None => rng.random_range(lo[a] + r..=hi[a] - r),
-            });
-            if placed.is_free(&c, r) {
+            let c = draw(&mut rng, r);
+            let near = placed.neighbourhood(&c, r);
+            placed.prefetch(&near);
+            if placed.is_free(&near, &c, r) {
                 found = Some(c);
                 break;
             }
@@ -63,20 +68,54 @@ pub(super) fn random_fill(
     Ok(placed.spheres.into_iter().map(|(c, r)| (c, r, Vec3::zeros())).collect())
 }
 
+/// The cells an attempt reads, by their indices along the axes.
+struct Neighbourhood {
+    own: [usize; 3],
+    cells: [[usize; 3]; 27],
+    count: usize,
+}
+
+/// Spheres a cell of the fill keeps inline.
+const SLOTS: usize = 8;
+
+/// Steps of the 16-bit fixed-point copies: a cell's width and the largest
+/// radius are 65,535 steps.
+const STEPS: f64 = 65_535.0;
+
+/// The inline spheres of one cell as lanes, one cache line: centres in
+/// steps of the cell's width from its lower corner, radii in steps of the
+/// largest radius (at least 1, so that 0 marks an empty slot).
+#[derive(Clone, Copy)]
+#[repr(C, align(64))]
+struct Slots {
+    centre: [[u16; SLOTS]; 3],
+    radius: [u16; SLOTS],
+}
+
 /// The spheres a random fill has placed, in cells at least one largest
-/// diameter wide. Each cell keeps up to `SLOTS` spheres inline as f32
-/// copies relative to the region's corner, so the test of an attempt reads
-/// a few contiguous rows of cells; a near miss at f32 precision is decided
-/// again on the f64 centres, so the fill is the same as with f64 alone.
-/// Spheres beyond a full cell's slots go to a per-cell overflow list.
+/// diameter wide. Each cell keeps up to `SLOTS` spheres inline as 16-bit
+/// copies, so the test of an attempt reads one cache line per cell and
+/// screens a cell's slots at once in f32; a near miss within the copies'
+/// error is decided again on the f64 centres, so the fill is the same as
+/// with f64 alone. An attempt reads only the cells within its own radius
+/// plus the largest of its centre. Spheres beyond a full cell's slots go to
+/// a per-cell overflow list.
 struct FillCells {
     cells: CellGrid,
     lo: Vec3,
     wraps: [Option<f64>; 3],
-    /// Per cell, `SLOTS` of (x - lo, y - lo, z - lo, r) in f32, m.
-    inline: Vec<[f32; 4]>,
+    /// Largest radius placed, m.
+    r_max: f64,
+    /// Per axis, each cell's lower corner relative to `lo`, m.
+    corner: [Vec<f32>; 3],
+    /// Per axis, one step of the centres' copies, m.
+    step: [f32; 3],
+    /// One step of the radii's copies, m.
+    radius_step: f32,
+    /// Per cell, its inline spheres.
+    inline: Vec<Slots>,
     /// Per cell, the index in `spheres` of each inline entry.
-    inline_index: Vec<u32>,
+    inline_index: Vec<[u32; SLOTS]>,
     /// Per cell, the number of inline entries.
     filled: Vec<u8>,
     /// Per cell, the first overflow sphere (`NONE` when none).
@@ -85,42 +124,49 @@ struct FillCells {
     next: Vec<u32>,
     /// Centre and radius of every sphere placed, m.
     spheres: Vec<(Vec3, f64)>,
-    /// Bound on the error of a distance computed from the f32 copies, m.
+    /// Bound on the error of a distance computed from the copies, m.
     slack: f32,
 }
 
 impl FillCells {
     const NONE: u32 = u32::MAX;
-    const SLOTS: usize = 8;
 
     fn new(lo: Vec3, hi: Vec3, wraps: [Option<f64>; 3], d_max: f64, count: usize) -> FillCells {
         // Along a wrapping axis the cells span one period from `lo`.
         let lengths = Vec3::from_fn(|a, _| wraps[a].unwrap_or(hi[a] - lo[a]));
         let cells = CellGrid::new(lo, lengths, wraps.map(|w| w.is_some()), d_max, 2 * count + 64);
         let n = cells.count();
+        let (dims, width) = (cells.dims(), cells.width());
+        let r_max = d_max / 2.0;
         // f32 keeps 24 bits: coordinates up to `scale` carry 6e-8 relative
         // error each, a difference or a periodic shift a few times that.
+        // The fixed-point copies add half a step per axis and per radius.
         let scale = (hi - lo).abs().max().max(lengths.max()) + d_max;
+        let quantised = 0.5 * 3f64.sqrt() * width.max() / STEPS + r_max / STEPS;
         FillCells {
             cells,
             lo,
             wraps,
-            inline: vec![[0.0; 4]; n * FillCells::SLOTS],
-            inline_index: vec![0; n * FillCells::SLOTS],
+            r_max,
+            corner: [0, 1, 2].map(|a| (0..dims[a]).map(|i| (i as f64 * width[a]) as f32).collect()),
+            step: [0, 1, 2].map(|a| (width[a] / STEPS) as f32),
+            radius_step: (r_max / STEPS) as f32,
+            inline: vec![Slots { centre: [[0; SLOTS]; 3], radius: [0; SLOTS] }; n],
+            inline_index: vec![[0; SLOTS]; n],
             filled: vec![0; n],
             overflow: vec![FillCells::NONE; n],
             next: Vec::with_capacity(count),
             spheres: Vec::with_capacity(count),
-            slack: (1e-6 * scale) as f32,
+            slack: (1e-6 * scale + 1.01 * quantised) as f32,
         }
     }
 
-    fn cell_of(&self, x: &Vec3) -> usize {
-        let folded = Vec3::from_fn(|a, _| match self.wraps[a] {
+    /// `x` folded into the cells' period along the wrapping axes.
+    fn folded(&self, x: &Vec3) -> Vec3 {
+        Vec3::from_fn(|a, _| match self.wraps[a] {
             Some(length) => self.lo[a] + (x[a] - self.lo[a]).rem_euclid(length),
             None => x[a],
-        });
-        self.cells.cell_of(&folded)
+        })
     }
 
     /// Whether a sphere of radius `r` at `c` overlaps sphere `k`, through
@@ -141,58 +187,97 @@ impl FillCells {
         gap.norm() < r + ro
     }
 
-    /// Whether a sphere of radius `r` at `c` overlaps no placed sphere nor
-    /// any periodic image of one.
-    fn is_free(&self, c: &Vec3, r: f64) -> bool {
-        let local = [0, 1, 2].map(|a| (c[a] - self.lo[a]) as f32);
-        let own = self.cell_of(c);
-        let near = self.cells.neighbors(own);
-        // The attempts land anywhere in the region, so each reads cells that
-        // are not in cache: ask for all of them at once, then test the
-        // attempt's own cell first, where an overlap is likeliest.
+    /// The cells a sphere of radius `r` at `c` may overlap a placed sphere
+    /// in.
+    fn neighbourhood(&self, c: &Vec3, r: f64) -> Neighbourhood {
+        let folded = self.folded(c);
+        // No sphere beyond r + r_max of the centre can overlap it; the
+        // margin covers the rounding of the distances to the cell faces.
+        let reach = (r + self.r_max) * (1.0 + 1e-9) + f64::from(self.slack);
+        let mut own = [0usize; 3];
+        let mut axes = [([0usize; 3], 0usize); 3];
+        for a in 0..3 {
+            let (at, sides) = self.cells.sides_within(a, folded[a], reach);
+            own[a] = at;
+            axes[a] = self.cells.along(a, at, sides);
+        }
+        let mut near = Neighbourhood { own, cells: [[0; 3]; 27], count: 0 };
+        for &z in &axes[2].0[..axes[2].1] {
+            for &y in &axes[1].0[..axes[1].1] {
+                for &x in &axes[0].0[..axes[0].1] {
+                    near.cells[near.count] = [x, y, z];
+                    near.count += 1;
+                }
+            }
+        }
+        near
+    }
+
+    fn index(&self, at: [usize; 3]) -> usize {
+        let dims = self.cells.dims();
+        at[0] + dims[0] * (at[1] + dims[1] * at[2])
+    }
+
+    /// Asks for the cache lines of a neighbourhood's cells: the attempts
+    /// land anywhere in the region, so their cells are seldom in cache.
+    fn prefetch(&self, near: &Neighbourhood) {
         #[cfg(target_arch = "x86_64")]
-        for &cell in near.as_slice() {
-            let at = self.inline[cell as usize * FillCells::SLOTS..].as_ptr().cast::<i8>();
+        for &at in &near.cells[..near.count] {
+            let line = std::ptr::from_ref(&self.inline[self.index(at)]).cast::<i8>();
             use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
             // SAFETY: SSE is part of x86_64, and a prefetch never faults,
             // whatever the address.
-            unsafe {
-                _mm_prefetch::<_MM_HINT_T0>(at);
-                _mm_prefetch::<_MM_HINT_T0>(at.wrapping_add(64));
-            }
+            unsafe { _mm_prefetch::<_MM_HINT_T0>(line) };
         }
-        self.free_in(own, &local, c, r)
-            && near.as_slice().iter().all(|&cell| cell as usize == own || self.free_in(cell as usize, &local, c, r))
     }
 
-    /// Whether the sphere overlaps none of the spheres of `cell`; `local`
-    /// is its centre relative to the region's corner in f32.
+    /// Whether a sphere of radius `r` at `c` (in the cells `near`) overlaps
+    /// no placed sphere nor any periodic image of one. The attempt's own
+    /// cell goes first: an overlap is likeliest there.
+    fn is_free(&self, near: &Neighbourhood, c: &Vec3, r: f64) -> bool {
+        let local = [0, 1, 2].map(|a| (c[a] - self.lo[a]) as f32);
+        let own = near.own;
+        self.free_in(own, self.index(own), &local, c, r)
+            && near.cells[..near.count].iter().all(|&at| at == own || self.free_in(at, self.index(at), &local, c, r))
+    }
+
+    /// Whether the sphere overlaps none of the spheres of `cell` (at `at`
+    /// along the axes); `local` is its centre relative to the region's
+    /// corner in f32.
     #[inline(always)]
-    fn free_in(&self, cell: usize, local: &[f32; 3], c: &Vec3, r: f64) -> bool {
+    fn free_in(&self, at: [usize; 3], cell: usize, local: &[f32; 3], c: &Vec3, r: f64) -> bool {
+        // Along an axis that does not wrap the period is 0, and the image
+        // term is the direct distance again.
         let period = self.wraps.map(|w| w.unwrap_or(0.0) as f32);
-        let (rf, filled) = (r as f32, self.filled[cell] as usize);
-        let from = cell * FillCells::SLOTS;
-        for slot in from..from + filled {
-            let s = self.inline[slot];
-            let mut d2 = 0.0f32;
+        let corner = [0, 1, 2].map(|a| self.corner[a][at[a]]);
+        let (rf, slots) = (r as f32, &self.inline[cell]);
+        // Every slot at once, branch-free: the lanes whose screened
+        // distance does not rule out contact.
+        let mut d2 = [0.0f32; SLOTS];
+        let mut near = 0u32;
+        for (l, d2) in d2.iter_mut().enumerate() {
             for a in 0..3 {
-                let mut d = (local[a] - s[a]).abs();
-                if period[a] > 0.0 {
-                    d = d.min((d - period[a]).abs());
-                }
-                d2 += d * d;
+                let x = corner[a] + f32::from(slots.centre[a][l]) * self.step[a];
+                let d = (local[a] - x).abs();
+                let d = d.min((d - period[a]).abs());
+                *d2 += d * d;
             }
-            // Outside the band of f32 error around contact the f32 distance
-            // decides; inside it, the f64 centres.
-            let (surely_apart, surely_overlapping) = (rf + s[3] + self.slack, (rf + s[3] - self.slack).max(0.0));
-            if d2 < surely_apart * surely_apart
-                && (d2 < surely_overlapping * surely_overlapping
-                    || self.overlaps(c, r, self.inline_index[slot] as usize))
+            let surely_apart = rf + f32::from(slots.radius[l]) * self.radius_step + self.slack;
+            near |= u32::from(*d2 < surely_apart * surely_apart && slots.radius[l] != 0) << l;
+        }
+        // Inside the band of the copies' error around contact, the f64
+        // centres decide.
+        while near != 0 {
+            let l = near.trailing_zeros() as usize;
+            near &= near - 1;
+            let surely_overlapping = (rf + f32::from(slots.radius[l]) * self.radius_step - self.slack).max(0.0);
+            if d2[l] < surely_overlapping * surely_overlapping
+                || self.overlaps(c, r, self.inline_index[cell][l] as usize)
             {
                 return false;
             }
         }
-        if filled < FillCells::SLOTS {
+        if slots.radius[SLOTS - 1] == 0 {
             return true;
         }
         let mut k = self.overflow[cell];
@@ -206,14 +291,21 @@ impl FillCells {
     }
 
     fn insert(&mut self, c: Vec3, r: f64) {
-        let cell = self.cell_of(&c);
+        let folded = self.folded(&c);
+        let cell = self.cells.cell_of(&folded);
         let k = self.spheres.len() as u32;
         let filled = self.filled[cell] as usize;
-        if filled < FillCells::SLOTS {
-            let slot = cell * FillCells::SLOTS + filled;
-            self.inline[slot] =
-                [(c.x - self.lo.x) as f32, (c.y - self.lo.y) as f32, (c.z - self.lo.z) as f32, r as f32];
-            self.inline_index[slot] = k;
+        if filled < SLOTS {
+            let (dims, width) = (self.cells.dims(), self.cells.width());
+            let at = [cell % dims[0], (cell / dims[0]) % dims[1], cell / (dims[0] * dims[1])];
+            let in_steps = |value: f64| (value * STEPS).round().clamp(0.0, STEPS) as u16;
+            let slots = &mut self.inline[cell];
+            for a in 0..3 {
+                let from_corner = folded[a] - self.lo[a] - at[a] as f64 * width[a];
+                slots.centre[a][filled] = in_steps(from_corner / width[a]);
+            }
+            slots.radius[filled] = in_steps(r / self.r_max).max(1);
+            self.inline_index[cell][filled] = k;
             self.filled[cell] += 1;
             self.next.push(FillCells::NONE);
         } else {
@@ -298,7 +390,7 @@ mod tests {
                 fast.iter().for_each(|(c, _, _)| held[cells.cell_of(c)] += 1);
                 let fullest = held.into_iter().max().unwrap_or(0);
                 if count == 4000 {
-                    assert!(fullest > FillCells::SLOTS, "a cell must overflow: {fullest}");
+                    assert!(fullest > SLOTS, "a cell must overflow: {fullest}");
                 }
             }
         }

@@ -119,7 +119,12 @@ pub fn build_particles(case: &Case, domain: &Domain) -> Result<Start, CaseError>
     for (k, &origin) in origins.iter().enumerate() {
         check_inside(domain, particles.position[k], particles.radius[k], origin)?;
     }
-    check_no_overlap(&particles, domain, &origins)?;
+    // A random fill places no sphere over another (through the periodic
+    // faces too): a start of one fill alone has no pair to check.
+    let one_fill = matches!(case.file.particles.as_slice(), [ParticleBlock::RandomFill { .. }]);
+    if !one_fill {
+        check_no_overlap(&particles, domain, &origins)?;
+    }
     Ok(Start { particles, spins: spun.then_some(spins) })
 }
 
@@ -298,7 +303,6 @@ pub(crate) fn sample_diameters(
 }
 
 fn check_inside(domain: &Domain, x: Vec3, r: f64, o: Origin) -> Result<(), CaseError> {
-    let key = format!("particles[{}]", o.block);
     for axis in 0..3 {
         let periodic = domain.periodic[axis];
         let lo_wall = domain.walls.iter().any(|w| w.axis == axis && w.inward > 0.0);
@@ -313,7 +317,7 @@ fn check_inside(domain: &Domain, x: Vec3, r: f64, o: Origin) -> Result<(), CaseE
         if !inside || !x[axis].is_finite() {
             let name = ["x", "y", "z"][axis];
             return Err(CaseError::new(
-                key,
+                format!("particles[{}]", o.block),
                 format!(
                     "particle {} of the block (centre {:?} m, radius {r} m) is outside the box along {name} \
                      (its centre must lie in [{lo}, {hi}] m)",
