@@ -119,9 +119,17 @@ pub fn build_particles(case: &Case, domain: &Domain) -> Result<Start, CaseError>
     for (k, &origin) in origins.iter().enumerate() {
         check_inside(domain, particles.position[k], particles.radius[k], origin)?;
     }
-    // A random fill places no sphere over another (through the periodic
-    // faces too): a start of one fill alone has no pair to check.
-    let one_fill = matches!(case.file.particles.as_slice(), [ParticleBlock::RandomFill { .. }]);
+    // A random fill places no sphere over another, through the periodic
+    // faces too where its region wraps or is no longer than the period: a
+    // start of one such fill alone has no pair to check.
+    let one_fill = match case.file.particles.as_slice() {
+        [ParticleBlock::RandomFill { region_min, region_max, .. }] => (0..3).all(|a| {
+            let (length, spans) =
+                (domain.max[a] - domain.min[a], region_min[a] <= domain.min[a] && region_max[a] >= domain.max[a]);
+            !domain.periodic[a] || spans || region_max[a] - region_min[a] <= length
+        }),
+        _ => false,
+    };
     if !one_fill {
         check_no_overlap(&particles, domain, &origins)?;
     }
@@ -438,5 +446,62 @@ mod tests {
             }
         }
         assert!(periodic_pairs > 0, "the test must cover a pair through the periodic faces");
+    }
+    /// A fill whose region is longer than a periodic axis but does not span
+    /// it checks no images, so its start is checked for overlaps through
+    /// the periodic faces: some seed places two spheres that overlap there,
+    /// and that start is refused.
+    #[test]
+    fn a_fill_longer_than_its_period_is_checked_through_the_faces() {
+        let mut refused = 0;
+        for seed in 0..40 {
+            let text = format!(
+                r#"
+name = "long_fill"
+gravity = [0.0, 0.0, -9.81]
+[domain]
+min = [0.0, 0.0, 0.0]
+max = [1.0, 1.0, 1.0]
+[domain.boundaries]
+x_min = "periodic"
+x_max = "periodic"
+y_min = "wall"
+y_max = "wall"
+z_min = "wall"
+z_max = "wall"
+[fluid]
+viscosity = 1.0e-3
+[[material]]
+name = "m"
+density = 2500.0
+modulus = 1.0e7
+[[particles]]
+layout = "random_fill"
+material = "m"
+size = {{ distribution = "monodisperse", diameter = 0.4 }}
+region_min = [-0.2, 0.29, 0.29]
+region_max = [0.9, 0.71, 0.71]
+count = 2
+seed = {seed}
+[run]
+end_time = 1.0e-3
+output_interval = 1.0e-3
+"#
+            );
+            let case = Case::parse(&text, "long_fill").expect("valid case");
+            let domain = Domain::new(&case.file.domain);
+            match build_particles(&case, &domain) {
+                Ok(start) => {
+                    let p = &start.particles;
+                    let gap = domain.separation(&p.position[0], &p.position[1], &domain.lengths()).norm() - 0.4;
+                    assert!(gap >= 0.0, "seed {seed}: overlap {gap:e} m through the x faces");
+                }
+                Err(e) => {
+                    assert!(e.problem.contains("overlap"), "seed {seed}: {}", e.problem);
+                    refused += 1;
+                }
+            }
+        }
+        assert!(refused > 0, "some seed must place the two spheres across the x faces");
     }
 }
