@@ -1,14 +1,14 @@
 //! Whether a case's centres need a low-order part.
 //!
-//! A plain double centre is off by up to half an ulp of its coordinate, and
-//! so is every overlap computed from two of them. The smallest overlap that
+//! A plain double centre is off by up to half an ulp of its coordinate, so
+//! an overlap computed from two of them by up to an ulp. The smallest overlap that
 //! a case holds for long is a sphere resting under its own buoyant weight W
 //! on the stiffest contact, h = (W / (E sqrt(R*)))^(2/3) at the largest
 //! modulus, R* = r on a wall (r/2 where the box has none), the least over
 //! the mobile spheres and the feed's smallest. It is a typical value, not a
 //! bound: contacts inside a packing, or in a bed the flow carries, hold
-//! less. Where half an ulp of the largest coordinate in the box is at most
-//! 1e-9 of that overlap, plain doubles resolve it as well as the
+//! less. Where an ulp of the largest coordinate in the box is at most 1e-9
+//! of that overlap, plain doubles resolve it as well as the
 //! verification asks of any overlap, and the low-order part is dead weight
 //! (24 B per particle, read and written every step). Elsewhere (the paper's
 //! column: overlaps of 1e-11 m at coordinates of 1 mm) the centres are
@@ -32,7 +32,8 @@ pub struct CentrePrecision {
     pub compensated: bool,
     /// Smallest static overlap, m (zero where no sphere rests under a weight).
     pub smallest_overlap: f64,
-    /// Half an ulp of the largest coordinate in the box, m.
+    /// An ulp of the largest coordinate in the box, m: the most that the
+    /// rounding of two plain centres puts into an overlap.
     pub rounding: f64,
     /// Why, in words (what `sedem check` prints).
     pub reason: String,
@@ -54,7 +55,7 @@ pub(crate) fn centre_precision(
     domain: &Domain,
 ) -> CentrePrecision {
     let largest = (0..3).map(|a| domain.min[a].abs().max(domain.max[a].abs())).fold(0.0f64, f64::max);
-    let rounding = half_ulp(largest);
+    let rounding = 2.0 * half_ulp(largest);
     let modulus = contact.table.max_modulus();
     // A sphere rests on a wall (R* = r) more stiffly than on its like
     // (R* = r/2): its overlap there is the smaller.
@@ -82,8 +83,8 @@ pub(crate) fn centre_precision(
     }
     let resolved = smallest_overlap > 0.0 && rounding <= PLAIN_RESOLUTION * smallest_overlap;
     let figures = format!(
-        "half an ulp of the largest coordinate, {rounding:.2e} m, against {PLAIN_RESOLUTION:e} of the smallest \
-         static overlap, {smallest_overlap:.2e} m"
+        "an ulp of the largest coordinate (an overlap's rounding), {rounding:.2e} m, against {PLAIN_RESOLUTION:e} \
+         of the smallest static overlap, {smallest_overlap:.2e} m"
     );
     let (compensated, reason) = match case.file.run.position_precision {
         PositionPrecision::Compensated => (true, "compensated, high + low part (run.position_precision)".to_string()),
