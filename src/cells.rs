@@ -93,19 +93,6 @@ impl CellGrid {
         self.around(at, [[true; 2]; 3])
     }
 
-    /// The cells that may hold points within `reach` (m, at most a cell's
-    /// width) of `x`: its own cell and those of its neighbours whose shared
-    /// face, edge or corner lies closer than `reach`, ascending.
-    #[inline(always)]
-    pub fn neighbors_within(&self, x: &Vec3, reach: f64) -> NeighborCells {
-        let mut at = [0usize; 3];
-        let mut sides = [[true; 2]; 3];
-        for a in 0..3 {
-            (at[a], sides[a]) = self.sides_within(a, x[a], reach);
-        }
-        self.around(at, sides)
-    }
-
     /// Along axis `a`: the index of the cells holding coordinate `x` (m),
     /// and whether the cell below and the cell above lie closer than
     /// `reach` (m).
@@ -251,6 +238,17 @@ mod tests {
             }
         }
     }
+    /// The cells `sides_within` and `along` give for a point, as the random
+    /// fill composes them.
+    fn within(grid: &CellGrid, x: &Vec3, reach: f64) -> Vec<u32> {
+        let mut at = [0usize; 3];
+        let mut sides = [[true; 2]; 3];
+        for a in 0..3 {
+            (at[a], sides[a]) = grid.sides_within(a, x[a], reach);
+        }
+        grid.around(at, sides).as_slice().to_vec()
+    }
+
     /// The cells within reach of a point are those of its neighbours whose
     /// gap to it is shorter than the reach along every axis (through the
     /// periodic faces too): every cell holding a point within reach is
@@ -286,10 +284,10 @@ mod tests {
                     .copied()
                     .filter(|&o| (0..3).all(|a| gap(a, o as usize) < reach))
                     .collect();
-                assert_eq!(grid.neighbors_within(&x, reach).as_slice(), expected, "{dims:?} {x:?} {reach}");
+                assert_eq!(within(&grid, &x, reach), expected, "{dims:?} {x:?} {reach}");
             }
             let middle = Vec3::from_fn(|a, _| grid.origin[a] + 0.5 * grid.width[a]);
-            assert_eq!(grid.neighbors_within(&middle, 0.1).as_slice(), [grid.cell_of(&middle) as u32]);
+            assert_eq!(within(&grid, &middle, 0.1), [grid.cell_of(&middle) as u32]);
         }
     }
 }
