@@ -27,3 +27,27 @@ impl ContactState {
         ContactState { spring: -self.spring, rolling: -self.rolling, ..self }
     }
 }
+
+impl ContactState {
+    /// Doubles in [`Self::write_to`]'s encoding.
+    pub const VALUES: usize = 8;
+
+    /// Appends the state as [`Self::VALUES`] doubles (the evaluation stamp
+    /// is exact below 2^53).
+    pub fn write_to(&self, out: &mut Vec<f64>) {
+        out.extend_from_slice(self.spring.as_slice());
+        out.extend_from_slice(self.rolling.as_slice());
+        out.push(self.seen as f64);
+        out.push(self.contact_root);
+    }
+
+    /// The state [`Self::write_to`] wrote at the start of `values`.
+    pub fn read_from(values: &[f64]) -> ContactState {
+        ContactState {
+            spring: Vec3::new(values[0], values[1], values[2]),
+            rolling: Vec3::new(values[3], values[4], values[5]),
+            seen: values[6] as u64,
+            contact_root: values[7],
+        }
+    }
+}

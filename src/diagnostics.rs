@@ -48,6 +48,8 @@ pub struct Snapshot {
     pub max_overlap: f64,
     /// Sum over particles of m |g_eff|, N (the weight the walls carry at rest).
     pub weight: f64,
+    /// Linear momentum of the particles, sum of m v, N s.
+    pub momentum: [f64; 3],
 }
 
 impl Snapshot {
@@ -67,7 +69,66 @@ impl Snapshot {
     }
 }
 
-/// Measures the simulation now.
+impl Snapshot {
+    /// This rank's part as doubles, for [`Snapshot::merge`] on another rank.
+    pub fn encode(&self, walls: &[(&'static str, f64)]) -> Vec<f64> {
+        let mut out = vec![self.kinetic, self.potential, self.elastic, self.weight, self.max_overlap];
+        out.extend_from_slice(&self.momentum);
+        out.extend(self.wall_forces.iter().map(|w| w.1));
+        for c in &self.contacts {
+            let wall = walls.iter().position(|w| w.0 == c.wall).map_or(-1.0, |w| w as f64);
+            let b = c.b.map_or(-1.0, |b| b as f64);
+            out.extend_from_slice(&[c.a as f64, b, wall, c.overlap, c.relative_overlap, c.force]);
+        }
+        out
+    }
+
+    /// The whole system's snapshot from every rank's [`Snapshot::encode`]d
+    /// part (sums in rank order, contacts sorted as one rank sorts them);
+    /// the accumulators (time, dissipation) are `self`'s, agreed already.
+    pub fn merge(&self, parts: &[Vec<f64>]) -> Snapshot {
+        let walls = self.wall_forces.len();
+        let mut merged = Snapshot {
+            kinetic: 0.0,
+            potential: 0.0,
+            elastic: 0.0,
+            weight: 0.0,
+            max_overlap: 0.0,
+            momentum: [0.0; 3],
+            contacts: Vec::new(),
+            wall_forces: self.wall_forces.iter().map(|w| (w.0, 0.0)).collect(),
+            ..self.clone()
+        };
+        for part in parts {
+            merged.kinetic += part[0];
+            merged.potential += part[1];
+            merged.elastic += part[2];
+            merged.weight += part[3];
+            merged.max_overlap = merged.max_overlap.max(part[4]);
+            for a in 0..3 {
+                merged.momentum[a] += part[5 + a];
+            }
+            for w in 0..walls {
+                merged.wall_forces[w].1 += part[8 + w];
+            }
+            for c in part[8 + walls..].chunks_exact(6) {
+                let wall = if c[2] >= 0.0 { self.wall_forces[c[2] as usize].0 } else { "" };
+                merged.contacts.push(ContactRecord {
+                    a: c[0] as u32,
+                    b: (c[1] >= 0.0).then_some(c[1] as u32),
+                    wall,
+                    overlap: c[3],
+                    relative_overlap: c[4],
+                    force: c[5],
+                });
+            }
+        }
+        merged.contacts.sort_by_key(|c| (c.a, c.b.map_or(u32::MAX, |b| b)));
+        merged
+    }
+}
+
+/// Measures the simulation now (on several ranks, this rank's part).
 pub fn measure(sim: &Simulation) -> Snapshot {
     let p = sim.particles();
     let table = &sim.contact().table;
@@ -75,7 +136,10 @@ pub fn measure(sim: &Simulation) -> Snapshot {
     let mut kinetic = 0.0;
     let mut potential = 0.0;
     let mut weight = 0.0;
-    for k in 0..p.len() {
+    let mut momentum = [0.0; 3];
+    // On several ranks, each measures its owned particles and the pairs
+    // it computes; `Simulation::observe` merges the parts.
+    for k in p.owned() {
         let g = sim.body().gravity[p.material[k] as usize];
         kinetic += 0.5 * p.mass[k] * p.velocity[k].norm_squared();
         if p.rotates() && p.inv_inertia[k] > 0.0 {
@@ -83,12 +147,15 @@ pub fn measure(sim: &Simulation) -> Snapshot {
         }
         potential -= p.mass[k] * g.dot(&p.position[k]);
         weight += p.mass[k] * g.norm();
+        for (a, m) in momentum.iter_mut().enumerate() {
+            *m += p.mass[k] * p.velocity[k][a];
+        }
     }
     let mut contacts = Vec::new();
     let mut elastic = 0.0;
     let mut wall_forces: Vec<(&'static str, f64)> = sim.domain().walls.iter().map(|w| (w.name, 0.0)).collect();
     let contact = sim.contact();
-    for i in 0..p.len() {
+    for i in p.owned() {
         for (k, &j) in sim.neighbors().later_of(i).iter().enumerate() {
             let j = j as usize;
             let high = sim.domain().separation(&p.position[i], &p.position[j], &lengths);
@@ -148,5 +215,6 @@ pub fn measure(sim: &Simulation) -> Snapshot {
         wall_forces,
         max_overlap,
         weight,
+        momentum,
     }
 }

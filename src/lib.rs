@@ -21,6 +21,7 @@ pub mod neighbors;
 pub mod output;
 pub mod particles;
 pub mod persist;
+pub mod ranks;
 pub mod run;
 pub mod setup;
 pub mod simd;

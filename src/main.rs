@@ -7,6 +7,7 @@
 use clap::{Parser, Subcommand};
 use sedem::case::{Case, Override};
 use sedem::checkpoint::Checkpoint;
+use sedem::ranks::Comm;
 use sedem::run::{self, RunError, RunSettings};
 use sedem::simulation::{RunOptions, Simulation};
 use sedem::sweep::{self, Axis, SweepSettings};
@@ -291,9 +292,43 @@ struct RunFlags {
     common: CommonFlags,
 }
 
+/// Whether this process was started by `mpirun` (Open MPI, or a PMI
+/// launcher): only then is MPI initialised, so a plain `sedem run` is the
+/// serial program.
+fn launched_by_mpirun() -> bool {
+    ["OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "PMIX_RANK"].iter().any(|v| std::env::var_os(v).is_some())
+}
+
+/// Ranks of this run that share this machine (1 without mpirun).
+fn ranks_on_this_machine() -> usize {
+    std::env::var("OMPI_COMM_WORLD_LOCAL_SIZE").ok().and_then(|v| v.parse().ok()).unwrap_or(1).max(1)
+}
+
 fn run_command(what: What, flags: RunFlags) -> ExitCode {
     let RunFlags { dir, force, dt, no_coupling, particles, common } = flags;
-    let threads = common.threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    // MPI stays up until this returns; a rank that panics stops them all.
+    let universe = if launched_by_mpirun() {
+        match mpi::initialize_with_threading(mpi::Threading::Serialized) {
+            Some((universe, _)) => Some(universe),
+            None => {
+                eprintln!("MPI could not be initialised");
+                return ExitCode::from(2);
+            }
+        }
+    } else {
+        None
+    };
+    let comm = universe.as_ref().map_or_else(Comm::serial, Comm::world);
+    if comm.size() > 1 {
+        let default_hook = std::panic::take_hook();
+        std::panic::set_hook(Box::new(move |info| {
+            default_hook(info);
+            mpi::traits::Communicator::abort(&mpi::topology::SimpleCommunicator::world(), 101);
+        }));
+    }
+    let root = comm.is_root();
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let threads = common.threads.unwrap_or((cores / ranks_on_this_machine()).max(1));
     let pool = match rayon::ThreadPoolBuilder::new().num_threads(threads).build() {
         Ok(p) => p,
         Err(e) => {
@@ -313,17 +348,36 @@ fn run_command(what: What, flags: RunFlags) -> ExitCode {
         out_dir: dir,
         force,
         options: RunOptions { time_step: dt, parallel: threads > 1 && particles >= PARALLEL_THRESHOLD, no_coupling },
-        progress: !common.quiet,
+        progress: !common.quiet && root,
         interrupt: Arc::new(AtomicBool::new(false)),
         checkpoint_wall,
     };
     on_interrupt(&settings.interrupt, "stopping at the next output time with a checkpoint");
     let (name, result) = match &what {
-        What::Run(case) => (case.name.clone(), pool.install(|| run::run(case, &settings))),
+        What::Run(case) => (case.name.clone(), pool.install(|| run::run_on(case, &settings, comm))),
+        What::Resume(..) if comm.size() > 1 => {
+            if root {
+                eprintln!(
+                    "a run cannot be resumed on {} ranks: checkpoints are written by runs on one rank; \
+                     resume without mpirun",
+                    comm.size()
+                );
+            }
+            return ExitCode::from(2);
+        }
         What::Resume(checkpoint, case) => {
             (settings.out_dir.display().to_string(), pool.install(|| run::resume(checkpoint, case.as_ref(), &settings)))
         }
     };
+    if !root {
+        // Every rank ends alike; rank 0 says how.
+        return match result {
+            Ok(_) => ExitCode::SUCCESS,
+            Err(RunError::Interrupted(_)) => ExitCode::from(130),
+            Err(RunError::Blowup(..)) => ExitCode::from(3),
+            Err(_) => ExitCode::from(2),
+        };
+    }
     match result {
         Ok(report) => {
             if let Some(t) = report.resumed_at {

@@ -20,10 +20,19 @@ use rayon::prelude::*;
 /// cell): a few spheres in a large box share wider cells, 128 MB at most.
 const MAX_CELLS: usize = 1 << 24;
 
+/// A run of cell-sorted slots from `first` on: the slots of cell `c` are
+/// `first + start[c] .. first + start[c + 1]`.
+struct Block {
+    first: usize,
+    start: Vec<u32>,
+}
+
 /// Verlet neighbour list over cell lists.
 #[derive(Debug, Clone)]
 pub struct NeighborList {
     skin: f64,
+    /// Cell width at least: the largest diameter plus the skin, m.
+    cut: f64,
     /// Cells at least one cut-off wide.
     cells: CellGrid,
     offsets: Vec<u32>,
@@ -53,6 +62,7 @@ impl NeighborList {
     pub fn new(domain: &Domain, max_diameter: f64, skin: f64) -> NeighborList {
         NeighborList {
             skin,
+            cut: max_diameter + skin,
             cells: CellGrid::new(domain.min, domain.lengths(), domain.periodic, max_diameter + skin, MAX_CELLS),
             offsets: vec![0],
             later: Vec::new(),
@@ -142,8 +152,55 @@ impl NeighborList {
         let sorted = self.cells.sort(&p.position, parallel);
         p.permute(&sorted.order);
         let sorted_cells: Vec<u32> = sorted.order.iter().map(|&k| sorted.cell[k as usize]).collect();
-        let start = sorted.start;
+        let blocks = [Block { first: 0, start: sorted.start }];
+        self.list(p, domain, parallel, &sorted_cells, &blocks, 0..p.len());
+    }
 
+    /// The build of a rank of a decomposed run, whose slots arrive as
+    /// `[owned | ghosts below | ghosts above]` with `p.ghosts_below` and
+    /// `p.ghosts_above` giving the two ghost blocks' sizes: sorts each block
+    /// by cell (binning slot `k` at `bin_at[k]`), lays them out as
+    /// `[ghosts below | owned | ghosts above]` and lists the owned slots'
+    /// neighbours (the ghosts get none, so no pair of two ghosts is
+    /// listed, and a pair with a ghost below is not in the half list).
+    /// Returns the order applied: new slot `k` held old slot `order[k]`.
+    pub fn build_ranked(&mut self, p: &mut Particles, domain: &Domain, parallel: bool, bin_at: &[Vec3]) -> Vec<u32> {
+        let (below, above) = (p.ghosts_below, p.ghosts_above);
+        let owned = p.len() - below - above;
+        let ranges = [owned..owned + below, 0..owned, owned + below..p.len()];
+        let mut order = Vec::with_capacity(p.len());
+        let mut sorted_cells = Vec::with_capacity(p.len());
+        let mut blocks = Vec::with_capacity(3);
+        for range in ranges {
+            let sorted = self.cells.sort(&bin_at[range.clone()], parallel);
+            blocks.push(Block { first: order.len(), start: sorted.start });
+            order.extend(sorted.order.iter().map(|&k| k + range.start as u32));
+            sorted_cells.extend(sorted.order.iter().map(|&k| sorted.cell[k as usize]));
+        }
+        p.permute(&order);
+        self.list(p, domain, parallel, &sorted_cells, &blocks, below..below + owned);
+        order
+    }
+
+    /// Replaces the cells by cells over the box `origin .. origin +
+    /// lengths`, wrapping along `periodic` (a rank's sub-box and its ghost
+    /// layers).
+    pub fn set_region(&mut self, origin: Vec3, lengths: Vec3, periodic: [bool; 3]) {
+        self.cells = CellGrid::new(origin, lengths, periodic, self.cut, MAX_CELLS);
+    }
+
+    /// Lists the neighbours of the slots `listed` (the others get none)
+    /// over the cell-sorted `blocks` of slots, ascending, each slot `k`
+    /// in cell `sorted_cells[k]`.
+    fn list(
+        &mut self,
+        p: &Particles,
+        domain: &Domain,
+        parallel: bool,
+        sorted_cells: &[u32],
+        blocks: &[Block],
+        listed: std::ops::Range<usize>,
+    ) {
         let lengths = domain.lengths();
         let skin = self.skin;
         let (position, radius) = (&p.position, &p.radius);
@@ -152,15 +209,20 @@ impl NeighborList {
         let list_block = |block: std::ops::Range<usize>| -> (Vec<u32>, Vec<u32>) {
             let (mut out, mut ends) = (Vec::new(), Vec::with_capacity(block.len()));
             for i in block {
-                for &nc in self.cells.neighbors(sorted_cells[i] as usize).as_slice() {
-                    for j in start[nc as usize]..start[nc as usize + 1] {
-                        let j = j as usize;
-                        if j == i {
-                            continue;
-                        }
-                        let cut = radius[i] + radius[j] + skin;
-                        if domain.separation(&position[i], &position[j], &lengths).norm_squared() < cut * cut {
-                            out.push(j as u32);
+                if listed.contains(&i) {
+                    let cells = self.cells.neighbors(sorted_cells[i] as usize);
+                    for Block { first, start } in blocks {
+                        for &nc in cells.as_slice() {
+                            for j in start[nc as usize]..start[nc as usize + 1] {
+                                let j = first + j as usize;
+                                if j == i {
+                                    continue;
+                                }
+                                let cut = radius[i] + radius[j] + skin;
+                                if domain.separation(&position[i], &position[j], &lengths).norm_squared() < cut * cut {
+                                    out.push(j as u32);
+                                }
+                            }
                         }
                     }
                 }
@@ -209,7 +271,10 @@ impl NeighborList {
             }
         }
         self.wall_mask.clear();
-        self.wall_mask.extend(p.position.iter().zip(&p.radius).map(|(x, &r)| {
+        self.wall_mask.extend(p.position.iter().zip(&p.radius).enumerate().map(|(k, (x, &r))| {
+            if !listed.contains(&k) {
+                return 0;
+            }
             domain
                 .walls
                 .iter()

@@ -13,6 +13,21 @@ pub fn relaxation_time(mass: f64, radius: f64, viscosity: f64) -> f64 {
     mass / (6.0 * std::f64::consts::PI * viscosity * radius)
 }
 
+/// Which optional arrays a run's particles carry, fixed for the run: the
+/// layout of the records that move particles between ranks (a rank with no
+/// particles cannot tell it from its empty arrays).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RecordFormat {
+    /// Centres carry a low-order part.
+    pub compensated: bool,
+    /// The coupling arrays are in use.
+    pub coupled: bool,
+    /// The rotation arrays are in use.
+    pub rotates: bool,
+    /// Wall contacts per particle.
+    pub walls: usize,
+}
+
 /// All particles, one array per quantity.
 #[derive(Debug, Clone, Default)]
 pub struct Particles {
@@ -81,6 +96,12 @@ pub struct Particles {
     pub wall_contacts: Vec<ContactState>,
     /// Entries of `wall_contacts` per particle.
     pub wall_count: usize,
+    /// Runs on several ranks: the first slots are copies (ghosts) of
+    /// particles owned by lower ranks, this many of them.
+    pub ghosts_below: usize,
+    /// Runs on several ranks: the last slots are ghosts of particles owned
+    /// by higher ranks, this many of them.
+    pub ghosts_above: usize,
 }
 
 impl Particles {
@@ -92,6 +113,119 @@ impl Particles {
     /// Whether there are none.
     pub fn is_empty(&self) -> bool {
         self.id.is_empty()
+    }
+
+    /// The slots this rank owns, integrates and reports (all of them on
+    /// one rank); the others are ghosts, read by the force loop.
+    pub fn owned(&self) -> std::ops::Range<usize> {
+        self.ghosts_below..self.len() - self.ghosts_above
+    }
+
+    /// The layout of this run's records (call it while a particle of the
+    /// run is present, or before any is removed).
+    pub fn record_format(&self) -> RecordFormat {
+        RecordFormat {
+            compensated: !self.plain_centres,
+            coupled: self.coupled(),
+            rotates: self.rotates(),
+            walls: self.wall_count,
+        }
+    }
+
+    /// No particles, with the same arrays in use (centres, coupling,
+    /// rotation, wall contacts) as `self`.
+    pub fn empty_like(&self) -> Particles {
+        let mut empty =
+            Particles { plain_centres: self.plain_centres, wall_count: self.wall_count, ..Default::default() };
+        if self.rotates() {
+            empty.enable_rotation(Vec::new());
+        }
+        empty
+    }
+
+    /// Number of owned slots.
+    pub fn owned_count(&self) -> usize {
+        self.len() - self.ghosts_below - self.ghosts_above
+    }
+
+    /// Appends slot `k`'s whole state, every array in use (wall contacts
+    /// included), as doubles: the record that moves a particle to another
+    /// rank.
+    pub fn write_record(&self, k: usize, format: &RecordFormat, out: &mut Vec<f64>) {
+        let v = |out: &mut Vec<f64>, x: &Vec3| out.extend_from_slice(x.as_slice());
+        out.extend_from_slice(&[self.id[k] as f64, self.material[k] as f64, self.radius[k], self.mass[k]]);
+        out.extend_from_slice(&[self.inv_mass[k], self.speed[k], self.relaxation_time[k], self.first_contact[k]]);
+        v(out, &self.position[k]);
+        if format.compensated {
+            v(out, &self.position_low[k]);
+        }
+        v(out, &self.velocity[k]);
+        v(out, &self.force[k]);
+        if format.coupled {
+            v(out, &self.fluid_velocity[k]);
+            v(out, &self.fluid_acceleration[k]);
+            v(out, &self.drag_impulse[k]);
+            v(out, &self.interval_start_velocity[k]);
+            out.extend_from_slice(&[self.drag_factor[k], f64::from(u8::from(self.held[k]))]);
+        }
+        if format.rotates {
+            v(out, &self.angular_velocity[k]);
+            v(out, &self.torque[k]);
+            out.push(self.inv_inertia[k]);
+            if format.coupled {
+                v(out, &self.fluid_spin[k]);
+            }
+        }
+        for state in &self.wall_contacts[k * format.walls..(k + 1) * format.walls] {
+            state.write_to(out);
+        }
+    }
+
+    /// Appends the particle whose [`Self::write_record`] starts `record`
+    /// (in the same `format`); returns the doubles read.
+    pub fn push_record(&mut self, record: &[f64], format: &RecordFormat) -> usize {
+        let mut at = 0;
+        let mut take = |n: usize| {
+            at += n;
+            &record[at - n..at]
+        };
+        let v = |x: &[f64]| Vec3::new(x[0], x[1], x[2]);
+        let head = take(8);
+        self.id.push(head[0] as u32);
+        self.material.push(head[1] as u16);
+        self.radius.push(head[2]);
+        self.mass.push(head[3]);
+        self.inv_mass.push(head[4]);
+        self.speed.push(head[5]);
+        self.relaxation_time.push(head[6]);
+        self.first_contact.push(head[7]);
+        self.position.push(v(take(3)));
+        if format.compensated {
+            self.position_low.push(v(take(3)));
+        }
+        self.velocity.push(v(take(3)));
+        self.force.push(v(take(3)));
+        if format.coupled {
+            self.fluid_velocity.push(v(take(3)));
+            self.fluid_acceleration.push(v(take(3)));
+            self.drag_impulse.push(v(take(3)));
+            self.interval_start_velocity.push(v(take(3)));
+            let tail = take(2);
+            self.drag_factor.push(tail[0]);
+            self.held.push(tail[1] != 0.0);
+        }
+        if format.rotates {
+            self.angular_velocity.push(v(take(3)));
+            self.torque.push(v(take(3)));
+            self.inv_inertia.push(take(1)[0]);
+            if format.coupled {
+                self.fluid_spin.push(v(take(3)));
+            }
+        }
+        for _ in 0..format.walls {
+            self.wall_contacts.push(ContactState::read_from(take(ContactState::VALUES)));
+        }
+        at
     }
 
     /// Appends a particle of `density` (kg/m^3) at rest or moving.

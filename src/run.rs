@@ -11,6 +11,7 @@ use crate::layer::LayerDiagnostics;
 use crate::output::{
     self, CheckpointRecord, FieldsWriter, LayerSeries, Outcome, OutputError, RunHistory, SeriesWriter, VtkWriter,
 };
+use crate::ranks::Comm;
 use crate::simulation::{Blowup, RunOptions, Simulation};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
@@ -242,10 +243,11 @@ struct Runner<'a> {
     dir: PathBuf,
     /// Held while the run goes on, so that no second run or resume takes
     /// the folder meanwhile.
-    _lock: RunLock,
+    _lock: Option<RunLock>,
     options: StoredOptions,
     sim: Simulation,
-    outputs: Outputs,
+    /// The files (None on the ranks other than 0 of a run on several).
+    outputs: Option<Outputs>,
     /// Index k of the next output time k * output_interval.
     next_output: u64,
     /// Time of the last output written, s.
@@ -263,12 +265,40 @@ struct Runner<'a> {
 
 /// Runs a case to its end time (or until `settings.interrupt` is set).
 pub fn run(case: &Case, settings: &RunSettings) -> Result<RunReport, RunError> {
-    let sim = Simulation::new(case, settings.options)?;
-    let lock = RunLock::take(&settings.out_dir)?;
-    output::prepare_folder(&settings.out_dir, settings.force)?;
-    let mut outputs = Outputs::create(&settings.out_dir, case, &sim, settings.force)?;
-    let last = diagnostics::measure(&sim);
-    outputs.record(&sim, &last)?;
+    run_on(case, settings, Comm::serial())
+}
+
+/// Runs a case on the ranks of `comm` (see [`crate::ranks`]): every rank
+/// steps its part, and rank 0 alone writes the files, of the whole system.
+/// Checkpoints are written on one rank only.
+pub fn run_on(case: &Case, settings: &RunSettings, comm: Comm) -> Result<RunReport, RunError> {
+    let mut sim = Simulation::new_on(case, settings.options, comm)?;
+    let lock = if sim.is_root() {
+        let lock = RunLock::take(&settings.out_dir)?;
+        output::prepare_folder(&settings.out_dir, settings.force)?;
+        Some(lock)
+    } else {
+        None
+    };
+    let mut outputs = match &lock {
+        Some(_) => {
+            Some(sim.as_gathered(|sim| Outputs::create(&settings.out_dir, case, sim, settings.force)).transpose()?)
+        }
+        None => {
+            sim.as_gathered(|_| ());
+            None
+        }
+    }
+    .flatten();
+    let last = sim
+        .observe(|sim, measured| -> Result<Snapshot, OutputError> {
+            if let Some(outputs) = &mut outputs {
+                outputs.record(sim, measured)?;
+            }
+            Ok(measured.clone())
+        })
+        .transpose()?;
+    let last = last.unwrap_or_else(|| diagnostics::measure(&sim));
     let runner = Runner {
         case,
         dir: settings.out_dir.clone(),
@@ -320,10 +350,10 @@ pub fn resume(checkpoint: &Checkpoint, given: Option<&Case>, settings: &RunSetti
     let runner = Runner {
         case: &case,
         dir: settings.out_dir.clone(),
-        _lock: lock,
+        _lock: Some(lock),
         options: stored,
         sim,
-        outputs,
+        outputs: Some(outputs),
         next_output,
         recorded: position.recorded,
         initial_energy: position.initial_energy,
@@ -350,7 +380,7 @@ impl Runner<'_> {
         let mut next_checkpoint = next_multiple(self.recorded, checkpoint_interval);
         let mut outcome = Outcome::Finished;
         while self.next_output <= outputs {
-            if settings.interrupt.load(Ordering::Relaxed) {
+            if self.sim.any_rank(settings.interrupt.load(Ordering::Relaxed)) {
                 outcome = Outcome::Interrupted;
                 break;
             }
@@ -396,11 +426,15 @@ impl Runner<'_> {
     fn record(&mut self) -> Result<(), OutputError> {
         let t0 = Instant::now();
         let outputs = &mut self.outputs;
-        self.last = self.sim.with_synchronised(|sim| -> Result<_, OutputError> {
-            let measured = diagnostics::measure(sim);
-            outputs.record(sim, &measured)?;
-            Ok(measured)
-        })?;
+        let seen = self.sim.observe(|sim, measured| -> Result<_, OutputError> {
+            if let Some(outputs) = outputs {
+                outputs.record(sim, measured)?;
+            }
+            Ok(measured.clone())
+        });
+        if let Some(measured) = seen.transpose()? {
+            self.last = measured;
+        }
         self.recorded = self.sim.time();
         self.sim.book_output_time(t0.elapsed());
         Ok(())
@@ -409,7 +443,10 @@ impl Runner<'_> {
     /// Where the loop and the files stand now (at the end of an output
     /// iteration, with the files synced to disk).
     fn position(&mut self, started: Instant) -> Result<RunPosition, OutputError> {
-        let (files, field_slices, vtk_frames) = self.outputs.sync()?;
+        let (files, field_slices, vtk_frames) = match &mut self.outputs {
+            Some(outputs) => outputs.sync()?,
+            None => (Vec::new(), None, None),
+        };
         Ok(RunPosition {
             next_output: self.next_output,
             recorded: self.recorded,
@@ -427,6 +464,12 @@ impl Runner<'_> {
     /// (a full disk, say) is reported and the run goes on: the outputs are
     /// worth more than the checkpoint, and a resume takes the one before.
     fn checkpoint(&mut self, started: Instant) -> Result<(), OutputError> {
+        if self.sim.ranks().is_some() {
+            // Checkpoints hold one rank's state; a run on several syncs its
+            // files only.
+            self.position(started)?;
+            return Ok(());
+        }
         let clock = Instant::now();
         let position = self.position(started)?;
         match checkpoint::write(&self.dir, self.case, self.options, self.end, &self.sim, &position) {
@@ -447,20 +490,22 @@ impl Runner<'_> {
 
     /// Closes the files and writes the final state and the summary.
     fn close(&mut self, started: Instant, outcome: &Outcome) -> Result<Option<LayerDiagnostics>, OutputError> {
-        let layer = self.outputs.layer.take().map(LayerOutput::close).transpose()?.flatten();
-        output::write_final_state(&self.dir, &self.sim)?;
+        let layer = match &mut self.outputs {
+            Some(outputs) => outputs.layer.take().map(LayerOutput::close).transpose()?.flatten(),
+            None => None,
+        };
         let wall = self.wall(started);
-        output::write_summary(
-            &self.dir,
-            &self.sim,
-            &self.last,
-            self.initial_energy,
-            wall,
-            outcome,
-            layer.as_ref(),
-            &self.history,
-        )?;
-        warn_of_clamps(&self.sim);
+        if let Some(ranks) = self.sim.ranks_mut() {
+            ranks.agree_on_traffic();
+        }
+        let (dir, last, history, initial_energy) = (&self.dir, &self.last, &self.history, self.initial_energy);
+        let written = self.sim.as_gathered(|sim| -> Result<(), OutputError> {
+            output::write_final_state(dir, sim)?;
+            output::write_summary(dir, sim, last, initial_energy, wall, outcome, layer.as_ref(), history)?;
+            warn_of_clamps(sim);
+            Ok(())
+        });
+        written.transpose()?;
         Ok(layer)
     }
 
@@ -468,15 +513,21 @@ impl Runner<'_> {
     /// (at the output before) is checkpointed, then the failed state is
     /// written as the final state and the summary says why.
     fn fail(mut self, blowup: Blowup, started: Instant) -> RunError {
-        let good = match self.checkpoint_last_good_state(started) {
-            Ok(time) => time,
-            Err(e) => {
-                eprintln!("warning: no checkpoint of the last good state: {e}");
-                None
+        let good = if self.sim.ranks().is_some() {
+            None
+        } else {
+            match self.checkpoint_last_good_state(started) {
+                Ok(time) => time,
+                Err(e) => {
+                    eprintln!("warning: no checkpoint of the last good state: {e}");
+                    None
+                }
             }
         };
         self.sim.synchronise();
-        self.last = diagnostics::measure(&self.sim);
+        if let Some(measured) = self.sim.observe(|_, measured| measured.clone()) {
+            self.last = measured;
+        }
         match self.close(started, &Outcome::Failed(blowup.to_string())) {
             Err(e) => RunError::Output(e),
             Ok(_) => RunError::Blowup(blowup, good),

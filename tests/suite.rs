@@ -16,6 +16,7 @@ mod friction;
 mod hard_cases;
 mod history;
 mod layer;
+mod mpi;
 mod outputs;
 mod overrides;
 mod physics;

@@ -31,6 +31,13 @@ impl Carried {
     pub fn contacts(&self) -> impl Iterator<Item = (u32, u32, ContactState)> + '_ {
         self.contacts.iter().map(|&(k, state)| ((k >> 32) as u32, (k & 0xffff_ffff) as u32, state))
     }
+
+    /// Contacts given as (lower id, higher id, state seen from the lower id).
+    pub fn from_contacts(contacts: Vec<(u32, u32, ContactState)>) -> Carried {
+        let mut contacts: Vec<(u64, ContactState)> = contacts.into_iter().map(|(a, b, s)| (key(a, b), s)).collect();
+        contacts.sort_unstable_by_key(|c| c.0);
+        Carried { contacts }
+    }
 }
 
 fn key(a: u32, b: u32) -> u64 {

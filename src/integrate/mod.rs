@@ -193,9 +193,22 @@ impl Integrator {
         let owed = std::mem::take(&mut self.owed_kick);
         let coupled = p.coupled();
         let listed = reference.len() == p.len();
+        // Only the owned slots move; ghosts are refreshed by their owners.
+        let owned = p.owned();
+        let first = owned.start;
         let Particles {
             position, position_low, velocity, speed, drag_impulse, force, inv_mass, mass, material, ..
         } = p;
+        fn cut(v: &mut [Vec3], owned: std::ops::Range<usize>) -> &mut [Vec3] {
+            if v.is_empty() { v } else { &mut v[owned] }
+        }
+        let (position, position_low, velocity, drag_impulse) = (
+            cut(position, owned.clone()),
+            cut(position_low, owned.clone()),
+            cut(velocity, owned.clone()),
+            cut(drag_impulse, owned.clone()),
+        );
+        let speed = &mut speed[owned.clone()];
         let step = Drift {
             dt,
             owed,
@@ -235,16 +248,16 @@ impl Integrator {
                 chunks
                     .zip(drag_impulse.par_chunks_mut(CHUNK))
                     .enumerate()
-                    .map(|(c, (((x, low), (v, s)), j))| run(&step, c * CHUNK, x, low, v, s, j))
+                    .map(|(c, (((x, low), (v, s)), j))| run(&step, first + c * CHUNK, x, low, v, s, j))
                     .reduce(DriftReport::none, DriftReport::merge)
             } else {
                 chunks
                     .enumerate()
-                    .map(|(c, ((x, low), (v, s)))| run(&step, c * CHUNK, x, low, v, s, &mut []))
+                    .map(|(c, ((x, low), (v, s)))| run(&step, first + c * CHUNK, x, low, v, s, &mut []))
                     .reduce(DriftReport::none, DriftReport::merge)
             }
         } else {
-            run(&step, 0, position, position_low, velocity, speed, drag_impulse)
+            run(&step, first, position, position_low, velocity, speed, drag_impulse)
         };
         if p.rotates() {
             report.dissipated += self.turn(p, dt, owed, body.drag, parallel);
@@ -254,7 +267,7 @@ impl Integrator {
         report.max_moved = if listed { report.max_moved.sqrt() } else { f64::INFINITY };
         if report.non_finite.is_some() {
             report.non_finite =
-                p.position.iter().zip(&p.velocity).position(|(x, v)| !x.iter().chain(v.iter()).all(|c| c.is_finite()));
+                p.owned().find(|&k| !p.position[k].iter().chain(p.velocity[k].iter()).all(|c| c.is_finite()));
         }
         report
     }
@@ -299,18 +312,26 @@ impl Integrator {
     /// rotational energy the drag took, J.
     fn turn(&self, p: &mut Particles, dt: f64, owed: f64, drag: bool, parallel: bool) -> f64 {
         let half = 0.5 * dt;
+        let owned = p.owned();
         let Particles { angular_velocity, torque, inv_inertia, fluid_spin, .. } = p;
         // Cut to one length, so that indexing them by a slot needs no bounds
         // checks (decoupled runs have no fluid spin: it is zero).
         let n = angular_velocity.len();
+        let angular_velocity = &mut angular_velocity[..owned.end];
         let (torque, inv_inertia) = (&torque[..n], &inv_inertia[..n]);
         let decay = &self.spin_decay[..if drag { n } else { 0 }];
         let fluid_spin = &fluid_spin[..if fluid_spin.len() == n { n } else { 0 }];
         let spin = Spin { torque, inv_inertia, decay, fluid_spin, owed, half, avx2: self.avx2 };
+        let first = owned.start;
+        let angular_velocity = &mut angular_velocity[first..];
         if parallel {
-            angular_velocity.par_chunks_mut(CHUNK).enumerate().map(|(c, w)| spin.range(c * CHUNK, w, drag)).sum()
+            angular_velocity
+                .par_chunks_mut(CHUNK)
+                .enumerate()
+                .map(|(c, w)| spin.range(first + c * CHUNK, w, drag))
+                .sum()
         } else {
-            spin.range(0, angular_velocity, drag)
+            spin.range(first, angular_velocity, drag)
         }
     }
 
@@ -340,12 +361,16 @@ impl Integrator {
         if half == 0.0 {
             return;
         }
+        let owned = p.owned();
         if p.rotates() {
             let Particles { angular_velocity, torque, inv_inertia, .. } = &mut *p;
-            let spin = angular_velocity.iter_mut().zip(torque.iter().zip(inv_inertia.iter()));
+            let spin = angular_velocity[owned.clone()]
+                .iter_mut()
+                .zip(torque[owned.clone()].iter().zip(inv_inertia[owned.clone()].iter()));
             spin.for_each(|(w, (q, i))| *w += q * (i * half));
         }
         let Particles { velocity, force, inv_mass, .. } = p;
+        let (velocity, force, inv_mass) = (&mut velocity[owned.clone()], &force[owned.clone()], &inv_mass[owned]);
         if parallel {
             velocity
                 .par_iter_mut()

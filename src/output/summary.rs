@@ -5,6 +5,7 @@ use crate::diagnostics::Snapshot;
 use crate::fluid::Fluid;
 use crate::fluid::linsolve::SolveStats;
 use crate::layer::LayerDiagnostics;
+use crate::ranks::Decomposition;
 use crate::simulation::Simulation;
 use serde_json::json;
 use std::path::{Path, PathBuf};
@@ -49,6 +50,27 @@ fn fluid_summary(fluid: &Fluid) -> serde_json::Value {
         },
         "warnings": fluid.warnings,
         "clamps": clamps,
+    })
+}
+
+/// A run on several ranks: the cuts, the balance and the traffic.
+fn ranks_summary(r: &Decomposition) -> serde_json::Value {
+    let traffic = r.traffic();
+    let pair = |v: Option<[f64; 2]>| v.map(|[mean, max]| json!({"mean": mean, "max": max}));
+    json!({
+        "ranks": r.comm.size(),
+        "grid": r.layout.counts,
+        "cuts_x_m": r.layout.cuts[0],
+        "cuts_y_m": r.layout.cuts[1],
+        "imbalance_max_over_mean": {
+            "last": r.imbalance.last,
+            "max": r.imbalance.max,
+            "mean": r.imbalance.sum / r.imbalance.rebuilds.max(1) as f64,
+        },
+        "rebalances": r.imbalance.rebalances,
+        "messages_per_step": pair(traffic.map(|t| t.messages_per_step)),
+        "bytes_per_step": pair(traffic.map(|t| t.bytes_per_step)),
+        "allreduces_per_step": traffic.map(|t| t.reductions_per_step),
     })
 }
 
@@ -159,6 +181,7 @@ pub fn write_summary(
         },
         "floor_force_N": last.wall_force("z_min"),
         "weight_N": last.weight,
+        "momentum_N_s": last.momentum,
         "stage_time_s": {
             "neighbor_search": stage(c.neighbor_search),
             "contact_forces": stage(c.contact_forces),
@@ -180,6 +203,7 @@ pub fn write_summary(
             })),
         },
         "layer": layer,
+        "ranks": sim.ranks().map(ranks_summary),
     });
     let path = dir.join("summary.json");
     let text =

@@ -35,6 +35,7 @@ use crate::layer::{self, LayerSpec, LayerState};
 use crate::neighbors::NeighborList;
 use crate::particles::Particles;
 use crate::persist::{Decoder, Encoder, Persist, StateError};
+use crate::ranks::{Comm, Contacts, Decomposition};
 use crate::setup::figures::{derive_figures, stiffest_measure};
 use crate::setup::{self, checks};
 use crate::step_control::{StepControl, StepPolicy};
@@ -102,6 +103,8 @@ pub struct Simulation {
     smallest_step: f64,
     parallel: bool,
     rest: RestDetector,
+    /// Runs on several ranks: this rank's part (None on one rank).
+    ranks: Option<Box<Decomposition>>,
 }
 
 /// Options that the command line may set over the case.
@@ -121,6 +124,13 @@ impl Simulation {
     /// step control, the coupled fluid, the layer and the feed; then the
     /// first neighbour list and forces.
     pub fn new(case: &Case, options: RunOptions) -> Result<Simulation, CaseError> {
+        Simulation::new_on(case, options, Comm::serial())
+    }
+
+    /// As [`Simulation::new`], for the ranks of `comm`: on more than one,
+    /// every rank builds the same start and keeps the particles of its
+    /// sub-box (see [`crate::ranks`]).
+    pub fn new_on(case: &Case, options: RunOptions, comm: Comm) -> Result<Simulation, CaseError> {
         let domain = Domain::new(&case.file.domain);
         let start = setup::build_particles(case, &domain)?;
         let mut particles = start.particles;
@@ -156,6 +166,24 @@ impl Simulation {
         let rest =
             RestDetector::new(body.drag && fluid.is_none(), case.file.run.rest_tolerance, figures.relaxation_range);
         let initial_count = particles.len();
+        let ranks = if comm.size() > 1 {
+            if case.file.feed.is_some() || fluid.is_some() {
+                return Err(CaseError::new(
+                    if fluid.is_some() { "fluid.coupling" } else { "feed" },
+                    format!(
+                        "a {} cannot yet run on several ranks",
+                        if fluid.is_some() { "coupled fluid" } else { "particle feed" }
+                    ),
+                    "run this case on one rank (without mpirun), or with --no-coupling",
+                ));
+            }
+            let ranks = Decomposition::new(comm, &domain, particles.record_format(), d_max + skin, d_max)
+                .map_err(|why| CaseError::new("domain", why, "see the message"))?;
+            ranks.keep_owned(&mut particles);
+            Some(Box::new(ranks))
+        } else {
+            None
+        };
         let feed = match &case.file.feed {
             Some(spec) => Some(Feed::new(spec, case, &domain, fluid.as_ref().map(|f| f.settings.time_step))?),
             None => None,
@@ -186,6 +214,7 @@ impl Simulation {
             smallest_step: f64::INFINITY,
             parallel: options.parallel,
             rest,
+            ranks,
         };
         sim.rebuild_neighbors();
         sim.last_stats = sim.compute_forces(0.0);
@@ -208,16 +237,19 @@ impl Simulation {
     fn step_owing_kick(&mut self, limit: f64) -> Result<f64, Blowup> {
         let dt = self.step_control.next_step(&self.last_stats, self.last_max_speed).min(limit);
         let mut timer = StageTimer::start(self.steps);
-        let drift = self.kick_drift(dt);
+        let mut drift = self.kick_drift(dt);
         timer.lap(Stage::Integration);
+        self.agree_on_moves(&mut drift);
         let moved = self.update_neighbors(&drift);
         timer.lap(Stage::NeighborSearch);
-        let stats = self.contact_forces(dt, &drift, moved);
+        let mut stats = self.contact_forces(dt, &drift, moved);
         timer.lap(Stage::ContactForces);
+        self.return_ghost_forces();
         self.integrator.defer_kick(dt);
+        let checked = self.check(&drift, &stats, dt);
+        self.agree_on_step(&mut drift, &mut stats, checked)?;
         timer.book(&mut self.counters);
         self.book(dt, &drift, &stats);
-        self.check(&drift, &stats, dt)?;
         if self.feed.as_ref().is_none_or(|f| !f.active()) {
             self.rest.observe(self.time, drift.max_displacement / dt, &stats);
         }
@@ -236,15 +268,89 @@ impl Simulation {
         drift
     }
 
+    /// On several ranks: the largest move since the last rebuild over
+    /// every rank, so that all of them rebuild together.
+    fn agree_on_moves(&mut self, drift: &mut DriftReport) {
+        if let Some(ranks) = &self.ranks {
+            let mut moved = [drift.max_moved];
+            ranks.comm.max(&mut moved);
+            drift.max_moved = moved[0];
+        }
+    }
+
     /// Stage 2: rebuilds the neighbour list once a particle has moved half a
-    /// skin; returns how far (m) a particle has moved since the list in
+    /// skin (on several ranks, else refreshes the ghosts from their
+    /// owners); returns how far (m) a particle has moved since the list in
     /// force was built.
     fn update_neighbors(&mut self, drift: &DriftReport) -> f64 {
         if drift.max_moved > 0.5 * self.neighbors.skin() {
             self.rebuild_neighbors();
             return 0.0;
         }
+        if let Some(ranks) = &self.ranks {
+            ranks.refresh_ghosts(&mut self.particles);
+        }
         drift.max_moved
+    }
+
+    /// On several ranks: the reactions this rank's pairs put on other
+    /// ranks' particles go to their owners.
+    fn return_ghost_forces(&mut self) {
+        if let Some(ranks) = &self.ranks {
+            ranks.return_ghost_forces(&mut self.particles);
+        }
+    }
+
+    /// On several ranks: the step's statistics over every rank (so that
+    /// every rank takes the same next step and stops at the same one), and
+    /// the first failure of any rank, which every rank then reports.
+    fn agree_on_step(
+        &mut self,
+        drift: &mut DriftReport,
+        stats: &mut ContactStats,
+        checked: Result<(), Blowup>,
+    ) -> Result<(), Blowup> {
+        let Some(ranks) = &mut self.ranks else { return checked };
+        ranks.steps += 1;
+        let size = ranks.comm.size();
+        let failed = if checked.is_err() { (size - ranks.rank()) as f64 } else { 0.0 };
+        let mut most = [
+            drift.max_speed,
+            drift.max_displacement,
+            stats.impact_measure,
+            -stats.min_closing_time,
+            stats.max_overlap.0,
+            failed,
+        ];
+        ranks.comm.max(&mut most);
+        let mut sums = [stats.touching as f64, stats.overlap_sum, stats.dissipated, drift.dissipated];
+        ranks.comm.sum(&mut sums);
+        if most[5] > 0.0 {
+            let culprit = size - most[5] as usize;
+            let mut text = match &checked {
+                Err(b) if culprit == ranks.rank() => format!("{}\n{}", b.particle.map_or(-1, |id| id as i64), b.cause),
+                _ => String::new(),
+            };
+            ranks.comm.broadcast_text(&mut text, culprit);
+            let (id, cause) = text.split_once('\n').unwrap_or(("-1", ""));
+            return Err(Blowup {
+                particle: id.parse::<u32>().ok(),
+                time: self.time,
+                cause: format!("{cause} (on rank {culprit})"),
+            });
+        }
+        drift.max_speed = most[0];
+        drift.max_displacement = most[1];
+        stats.impact_measure = most[2];
+        stats.min_closing_time = -most[3];
+        if most[4] > stats.max_overlap.0 {
+            stats.max_overlap = (most[4], usize::MAX);
+        }
+        stats.touching = sums[0] as usize;
+        stats.overlap_sum = sums[1];
+        stats.dissipated = sums[2];
+        drift.dissipated = sums[3];
+        Ok(())
     }
 
     /// Stage 3: the contact forces after the step `dt` (s), and the
@@ -322,6 +428,68 @@ impl Simulation {
         self.particles.angular_velocity = spin;
         self.integrator.owe_kick(owed);
         seen
+    }
+
+    /// Calls `look` on the whole system, synchronised as by
+    /// [`Self::with_synchronised`], with its [`diagnostics`] snapshot: on
+    /// one rank the simulation itself; on several, every rank measures its
+    /// part and rank 0 calls `look` on itself with every rank's particles
+    /// in its place, sorted by id (the others return None).
+    pub fn observe<R>(&mut self, look: impl FnOnce(&Simulation, &crate::diagnostics::Snapshot) -> R) -> Option<R> {
+        let owed = self.integrator.owed_kick();
+        let velocity = self.particles.velocity.clone();
+        let spin = self.particles.angular_velocity.clone();
+        self.integrator.settle_kick(&mut self.particles, self.parallel);
+        let mut measured = crate::diagnostics::measure(self);
+        if let Some(ranks) = &self.ranks {
+            let parts = ranks.comm.gather(&measured.encode(&measured.wall_forces));
+            if let Some(parts) = parts {
+                measured = measured.merge(&parts);
+            }
+        }
+        let seen = self.as_gathered(|sim| look(sim, &measured));
+        if owed != 0.0 {
+            self.particles.velocity = velocity;
+            self.particles.angular_velocity = spin;
+            self.integrator.owe_kick(owed);
+        }
+        seen
+    }
+
+    /// Calls `look` on the whole system as it stands: on several ranks
+    /// (a collective call), rank 0 calls it on itself with every rank's
+    /// particles in its place, sorted by id, and the others return None.
+    pub fn as_gathered<R>(&mut self, look: impl FnOnce(&Simulation) -> R) -> Option<R> {
+        let Some(ranks) = &self.ranks else { return Some(look(self)) };
+        let gathered = ranks.gather_particles(&self.particles, &Particles { ..self.particles.empty_like() })?;
+        let local = std::mem::replace(&mut self.particles, gathered);
+        let seen = look(self);
+        self.particles = local;
+        Some(seen)
+    }
+
+    /// On several ranks: the decomposition (None on one rank).
+    pub fn ranks(&self) -> Option<&Decomposition> {
+        self.ranks.as_deref()
+    }
+
+    /// On several ranks: the decomposition, to change (None on one rank).
+    pub fn ranks_mut(&mut self) -> Option<&mut Decomposition> {
+        self.ranks.as_deref_mut()
+    }
+
+    /// Whether this rank writes the outputs (always on one rank).
+    pub fn is_root(&self) -> bool {
+        self.ranks.as_ref().is_none_or(|r| r.comm.is_root())
+    }
+
+    /// On several ranks, whether any rank's `flag` is set (a collective
+    /// call); on one, the flag.
+    pub fn any_rank(&self, flag: bool) -> bool {
+        let Some(ranks) = &self.ranks else { return flag };
+        let mut v = [f64::from(u8::from(flag))];
+        ranks.comm.max(&mut v);
+        v[0] > 0.0
     }
 
     /// Gives the velocities the closing kick they are owed (the end of a
@@ -470,6 +638,9 @@ impl Simulation {
 
     /// The rebuild after the history was carried (see [`Self::rebuild_neighbors`]).
     fn relist(&mut self, carried: Option<Carried>) {
+        if self.ranks.is_some() {
+            return self.relist_ranked(carried);
+        }
         for x in &mut self.particles.position {
             self.domain.wrap(x);
         }
@@ -483,6 +654,45 @@ impl Simulation {
         }
         self.neighbors.build(&mut self.particles, &self.domain, self.parallel);
         if let Some(carried) = carried {
+            self.contact.restore_history(carried, &self.neighbors, &self.particles.id, self.next_id as usize);
+        }
+        self.integrator.invalidate();
+    }
+
+    /// The rebuild of a rank: ghosts dropped, centres wrapped, particles
+    /// that left through open faces dropped, the cuts rebalanced, the
+    /// particles that left the sub-box and their contacts moved to their
+    /// new owners, ghosts chosen afresh, the list built and each contact
+    /// laid onto the rank that computes it.
+    fn relist_ranked(&mut self, carried: Option<Carried>) {
+        let Some(ranks) = &mut self.ranks else { return };
+        let p = &mut self.particles;
+        ranks.strip_ghosts(p);
+        for x in &mut p.position {
+            self.domain.wrap(x);
+        }
+        let keep: Vec<bool> = p.position.iter().map(|x| !self.domain.has_left(x)).collect();
+        let leaving = keep.iter().filter(|&&k| !k).count();
+        if leaving > 0 {
+            p.retain(&keep);
+        }
+        self.lost += ranks.balance(p, leaving);
+        let (origin, lengths, periodic) = ranks.layout.region(ranks.rank(), &self.domain);
+        self.neighbors.set_region(origin, lengths, periodic);
+        let contacts: Contacts = carried.map(|c| c.contacts().collect()).unwrap_or_default();
+        let contacts = match ranks.migrate(p, contacts) {
+            Ok(c) => c,
+            Err(why) => {
+                eprintln!("sedem: rank {}: {why}", ranks.rank());
+                ranks.comm.abort(1);
+            }
+        };
+        let (bin_at, owner) = ranks.gather_ghosts(p);
+        let contacts = ranks.route_contacts(contacts, &p.id, &owner);
+        let order = self.neighbors.build_ranked(p, &self.domain, self.parallel, &bin_at);
+        ranks.renumber(&order);
+        if self.contact.laws.any() {
+            let carried = Carried::from_contacts(contacts);
             self.contact.restore_history(carried, &self.neighbors, &self.particles.id, self.next_id as usize);
         }
         self.integrator.invalidate();

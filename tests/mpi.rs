@@ -1,0 +1,176 @@
+//! Runs on several ranks: `mpirun -n P sedem ...` as child processes (MPI
+//! starts once per process), checked against the same case on one rank.
+//! Two or four ranks oversubscribe a small machine; these tests check
+//! physics and bookkeeping, not speed.
+
+use crate::common::scratch;
+use std::path::Path;
+use std::process::{Command, Output};
+
+/// `sedem ARGS` on `ranks` ranks (without mpirun for one), one worker
+/// thread each.
+fn sedem_on(ranks: usize, args: &[&str]) -> Output {
+    let sedem = env!("CARGO_BIN_EXE_sedem");
+    let mut command = if ranks == 1 {
+        Command::new(sedem)
+    } else {
+        let mut c = Command::new("mpirun");
+        c.args(["--oversubscribe", "-n", &ranks.to_string(), sedem]);
+        c
+    };
+    command
+        .args(args)
+        .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
+        .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
+        .output()
+        .expect("start sedem (is Open MPI installed? scripts/setup.sh installs it)")
+}
+
+/// Runs `case` (its text) on `ranks` ranks into `dir`; panics unless it succeeds.
+fn run_on(ranks: usize, case: &Path, dir: &Path) {
+    let (case, dir) = (case.to_str().expect("path"), dir.to_str().expect("path"));
+    let out = sedem_on(ranks, &["run", case, "--out", dir, "--force", "--quiet", "--threads", "1"]);
+    assert!(
+        out.status.success(),
+        "{ranks} ranks: {}\n{}",
+        String::from_utf8_lossy(&out.stderr),
+        String::from_utf8_lossy(&out.stdout)
+    );
+}
+
+/// The rows of `final_state.csv`: id, then the nine numbers after it.
+fn final_state(dir: &Path) -> Vec<Vec<f64>> {
+    let text = std::fs::read_to_string(dir.join("final_state.csv")).expect("final_state.csv");
+    text.lines().skip(1).map(|l| l.split(',').map(|v| v.parse().expect("a number")).collect()).collect()
+}
+
+fn summary(dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).expect("summary.json")).expect("json")
+}
+
+/// A weightless, drag-free cohesive gas in a box periodic in x and y, its
+/// layers clear of the floor and the lid by more than it spreads:
+/// 2,178 spheres (d = 50 um) on a lattice of spacing 1.05 d filling three
+/// quarters of the box, streaming along x at 0.3 m/s with 0.02 m/s of
+/// random motion, so that every particle crosses the cuts and the periodic
+/// face while its contacts (Mindlin springs, EPSD rolling springs, JKR
+/// contact radii) last across them; the empty quarter makes the cuts
+/// rebalance as the cloud streams.
+fn gas_case() -> (String, [f64; 3]) {
+    let mass = 2500.0 * 4.0 / 3.0 * std::f64::consts::PI * 2.5e-5f64.powi(3);
+    let (d, a) = (5e-5, 1.05 * 5e-5);
+    let lengths = [1.2e-3, 1.2e-3, 0.6e-3];
+    let n = [(lengths[0] / a) as usize, (lengths[1] / a) as usize, 6];
+    let mut state = 5u64;
+    let mut noise = || {
+        // A fixed sequence, the same on every run (xorshift).
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+    };
+    let (mut positions, mut velocities) = (Vec::new(), Vec::new());
+    let mut momentum = [0.0; 3];
+    for i in 0..n[0] {
+        for j in 0..n[1] {
+            for k in 0..n[2] {
+                if i >= n[0] / 2 && j >= n[1] / 2 {
+                    continue;
+                }
+                let x = [(i as f64 + 0.5) * a, (j as f64 + 0.5) * a, (k as f64 + 3.0) * a];
+                positions.push(format!("[{:e}, {:e}, {:e}]", x[0], x[1], x[2]));
+                let v = [0.3 + 0.04 * noise(), 0.04 * noise(), 0.04 * noise()];
+                // Written as the shortest text that parses back to the same double.
+                velocities.push(format!("[{:?}, {:?}, {:?}]", v[0], v[1], v[2]));
+                for a in 0..3 {
+                    momentum[a] += mass * v[a];
+                }
+            }
+        }
+    }
+    let text = format!(
+        r#"name = "gas"
+gravity = [0.0, 0.0, 0.0]
+[domain]
+min = [0.0, 0.0, 0.0]
+max = [{}, {}, {}]
+[domain.boundaries]
+x_min = "periodic"
+x_max = "periodic"
+y_min = "periodic"
+y_max = "periodic"
+[fluid]
+viscosity = 0.0
+[[material]]
+name = "glass"
+density = 2500.0
+modulus = 1.0e6
+restitution = 0.5
+poisson_ratio = 0.22
+friction = 0.3
+rolling_friction = 0.1
+work_of_adhesion = 1.0e-4
+[contact]
+tangential = "mindlin"
+rolling = "epsd"
+adhesion = "jkr"
+[[particles]]
+layout = "explicit"
+material = "glass"
+diameter = {d}
+positions = [{}]
+velocities = [{}]
+[run]
+end_time = 2.0e-3
+output_interval = 1.0e-3
+"#,
+        lengths[0],
+        lengths[1],
+        lengths[2],
+        positions.join(", "),
+        velocities.join(", ")
+    );
+    (text, momentum)
+}
+
+/// On 2 and 4 ranks the gas keeps every particle exactly once (the ids of
+/// `final_state.csv` are 0..N in order), conserves its momentum to 1e-12 (Newton's third law holds across the cuts: each pair is computed once
+/// and its reaction sent to the other rank), and follows the one-rank run
+/// to 1e-9 of a diameter after 8,311 steps with 1,095 contacts at the end:
+/// the contacts' springs moved with their particles (dropping the states of
+/// migrating particles puts the runs 8e-2 d apart). The sums of the forces
+/// differ in order from the one-rank run, so they agree to rounding, not
+/// to the bit; measured 8e-14 d. The cuts rebalanced at least once.
+#[test]
+fn ranks_keep_every_particle_once_and_carry_its_contacts_across_the_cuts() {
+    let dir = scratch("mpi", "gas");
+    let case = dir.join("gas.toml");
+    let (text, start) = gas_case();
+    std::fs::write(&case, text).expect("write the case");
+    let one = dir.join("one");
+    run_on(1, &case, &one);
+    let reference = final_state(&one);
+    for ranks in [2, 4] {
+        let out = dir.join(format!("ranks{ranks}"));
+        run_on(ranks, &case, &out);
+        let rows = final_state(&out);
+        assert_eq!(rows.len(), reference.len(), "{ranks} ranks: particles lost or duplicated");
+        assert!(rows.iter().enumerate().all(|(k, r)| r[0] == k as f64), "{ranks} ranks: ids not 0..N once each");
+        let worst = rows
+            .iter()
+            .zip(&reference)
+            .map(|(a, b)| (3..6).map(|c| (a[c] - b[c]).abs()).fold(0.0, f64::max))
+            .fold(0.0, f64::max);
+        assert!(worst < 1e-9 * 5e-5, "{ranks} ranks: {:.3e} d from the one-rank run", worst / 5e-5);
+        let s = summary(&out);
+        let p: Vec<f64> = (0..3).map(|a| s["momentum_N_s"][a].as_f64().expect("momentum")).collect();
+        let drift = (0..3).map(|a| (p[a] - start[a]).abs()).fold(0.0, f64::max) / start[0].abs();
+        assert!(drift < 1e-12, "{ranks} ranks: momentum off the start by {drift:.3e}");
+        assert_eq!(s["floor_force_N"], 0.0, "the gas must stay clear of the walls");
+        assert_eq!(s["ranks"]["ranks"], ranks);
+        assert!(s["ranks"]["rebalances"].as_u64().expect("rebalances") > 0, "{ranks} ranks: never rebalanced");
+        assert!(s["ranks"]["imbalance_max_over_mean"]["max"].as_f64().expect("imbalance") >= 1.0);
+        assert!(s["ranks"]["bytes_per_step"]["mean"].as_f64().expect("bytes") > 0.0);
+        assert_eq!(s["contacts"], summary(&one)["contacts"], "{ranks} ranks: contacts at the end");
+    }
+}
