@@ -128,6 +128,22 @@ impl Snapshot {
     }
 }
 
+/// The momentum the run conserves in a periodic box, N s: the particles'
+/// Σ m v, plus (coupled) the fluid's and the momentum in transit between
+/// them ([`crate::fluid::Fluid::momentum_in_transit`]); and its scale, N s,
+/// Σ m |v| plus the fluid's, against which a change is measured. Reads
+/// every particle of `sim` (on several ranks, the gathered view).
+pub fn momentum_balance(sim: &Simulation) -> ([f64; 3], f64) {
+    let p = sim.particles();
+    let mut total: crate::geometry::Vec3 = p.owned().map(|k| p.velocity[k] * p.mass[k]).sum();
+    let mut scale: f64 = p.owned().map(|k| p.velocity[k].norm() * p.mass[k]).sum();
+    if let Some(fluid) = sim.fluid() {
+        total += fluid.momentum() + fluid.momentum_in_transit(p);
+        scale += fluid.momentum_scale();
+    }
+    ([total.x, total.y, total.z], scale)
+}
+
 /// Measures the simulation now (on several ranks, this rank's part).
 pub fn measure(sim: &Simulation) -> Snapshot {
     let p = sim.particles();

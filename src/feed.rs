@@ -143,18 +143,19 @@ impl Feed {
     /// Places the particles owed by `time` (s), when `inflow_volume` (m^3)
     /// has come in (None: the nominal inflow), among `p`, and sets the next
     /// insertion time.
-    pub fn place(&mut self, time: f64, inflow_volume: Option<f64>, p: &Particles, domain: &Domain) -> Vec<Fed> {
+    pub fn place(
+        &mut self,
+        time: f64,
+        inflow_volume: Option<f64>,
+        mut near: Vec<(Vec3, f64)>,
+        domain: &Domain,
+    ) -> Vec<Fed> {
         self.accrue(time, inflow_volume);
         while self.next_time <= time * (1.0 + 1e-12) {
             self.next_time += self.interval;
         }
         self.finished = time >= self.until;
         let lengths = domain.lengths();
-        let reach = self.size.largest();
-        let mut near: Vec<(Vec3, f64)> = (0..p.len())
-            .filter(|&k| p.position[k].z + p.radius[k] + reach > self.slab_bottom)
-            .map(|k| (p.position[k], p.radius[k]))
-            .collect();
         let mut placed = Vec::new();
         while self.fed_volume + volume(self.next_diameter) <= self.owed {
             let r = 0.5 * self.next_diameter;
@@ -181,6 +182,17 @@ impl Feed {
                 sample_diameters(&self.size, "feed", 1, &mut self.rng).map_or(self.next_diameter, |d| d[0]);
         }
         placed
+    }
+
+    /// The centres (m) and radii (m) of the owned particles of `p` that
+    /// reach into the insertion slab (or within a fed sphere of it): what
+    /// [`Self::place`] keeps clear of, gathered from every rank on several.
+    pub fn near_slab(&self, p: &Particles) -> Vec<(Vec3, f64)> {
+        let reach = self.size.largest();
+        p.owned()
+            .filter(|&k| p.position[k].z + p.radius[k] + reach > self.slab_bottom)
+            .map(|k| (p.position[k], p.radius[k]))
+            .collect()
     }
 
     /// Density of the fed material, kg/m^3.

@@ -304,28 +304,32 @@ fn ranks_on_this_machine() -> usize {
     std::env::var("OMPI_COMM_WORLD_LOCAL_SIZE").ok().and_then(|v| v.parse().ok()).unwrap_or(1).max(1)
 }
 
+/// Initialises MPI if this process was started by mpirun (None otherwise),
+/// so that a rank that panics stops them all.
+fn start_mpi() -> Result<Option<mpi::environment::Universe>, ExitCode> {
+    if !launched_by_mpirun() {
+        return Ok(None);
+    }
+    let Some((universe, _)) = mpi::initialize_with_threading(mpi::Threading::Serialized) else {
+        eprintln!("MPI could not be initialised");
+        return Err(ExitCode::from(2));
+    };
+    let default_hook = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        default_hook(info);
+        mpi::traits::Communicator::abort(&mpi::topology::SimpleCommunicator::world(), 101);
+    }));
+    Ok(Some(universe))
+}
+
 fn run_command(what: What, flags: RunFlags) -> ExitCode {
     let RunFlags { dir, force, dt, no_coupling, particles, common } = flags;
-    // MPI stays up until this returns; a rank that panics stops them all.
-    let universe = if launched_by_mpirun() {
-        match mpi::initialize_with_threading(mpi::Threading::Serialized) {
-            Some((universe, _)) => Some(universe),
-            None => {
-                eprintln!("MPI could not be initialised");
-                return ExitCode::from(2);
-            }
-        }
-    } else {
-        None
+    // MPI stays up until this returns.
+    let universe = match start_mpi() {
+        Ok(u) => u,
+        Err(code) => return code,
     };
     let comm = universe.as_ref().map_or_else(Comm::serial, Comm::world);
-    if comm.size() > 1 {
-        let default_hook = std::panic::take_hook();
-        std::panic::set_hook(Box::new(move |info| {
-            default_hook(info);
-            mpi::traits::Communicator::abort(&mpi::topology::SimpleCommunicator::world(), 101);
-        }));
-    }
     let root = comm.is_root();
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let threads = common.threads.unwrap_or((cores / ranks_on_this_machine()).max(1));
@@ -707,13 +711,24 @@ fn verify_column(dt: Option<f64>, sweep: bool) -> ExitCode {
         return ExitCode::SUCCESS;
     }
     let mut ok = true;
-    match column::run_column(dt) {
-        Ok(r) => {
+    // Under mpirun the column runs on every rank; rank 0 reports.
+    let universe = match start_mpi() {
+        Ok(u) => u,
+        Err(code) => return code,
+    };
+    let comm = universe.as_ref().map_or_else(Comm::serial, Comm::world);
+    let root = comm.is_root();
+    match column::run_column_on(dt, comm) {
+        Ok(Some(r)) => {
             println!("{}", r.table);
             println!("wall time {:.3} s\n", r.wall.as_secs_f64());
             ok &= r.table.passes();
         }
-        Err(e) => return report(e),
+        Ok(None) => {}
+        Err(e) => return if root { report(e) } else { ExitCode::FAILURE },
+    }
+    if !root {
+        return ExitCode::SUCCESS;
     }
     match column::bounce_table(column::BOUNCES) {
         Ok(t) => {

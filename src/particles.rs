@@ -261,7 +261,25 @@ impl Particles {
         velocity: Vec3,
         relaxation_time: f64,
     ) {
-        let (rotates, coupled) = (self.rotates(), self.coupled());
+        let format = self.record_format();
+        self.append_as(&format, id, material, radius, density, position, velocity, relaxation_time);
+    }
+
+    /// [`Self::append`] with the arrays of `format` (which a rank with no
+    /// particles cannot tell from its empty arrays).
+    #[allow(clippy::too_many_arguments)]
+    pub fn append_as(
+        &mut self,
+        format: &RecordFormat,
+        id: u32,
+        material: u16,
+        radius: f64,
+        density: f64,
+        position: Vec3,
+        velocity: Vec3,
+        relaxation_time: f64,
+    ) {
+        let (rotates, coupled) = (format.rotates, format.coupled);
         self.push(material, radius, density, position, velocity);
         let k = self.len() - 1;
         self.id[k] = id;

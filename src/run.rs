@@ -495,8 +495,9 @@ impl Runner<'_> {
             None => None,
         };
         let wall = self.wall(started);
+        let steps = self.sim.steps();
         if let Some(ranks) = self.sim.ranks_mut() {
-            ranks.agree_on_traffic();
+            ranks.agree_on_traffic(steps);
         }
         let (dir, last, history, initial_energy) = (&self.dir, &self.last, &self.history, self.initial_energy);
         let written = self.sim.as_gathered(|sim| -> Result<(), OutputError> {

@@ -174,3 +174,230 @@ fn ranks_keep_every_particle_once_and_carry_its_contacts_across_the_cuts() {
         assert_eq!(s["contacts"], summary(&one)["contacts"], "{ranks} ranks: contacts at the end");
     }
 }
+
+/// The 1,000-sphere polydisperse bed of `physics::settled_polydisperse_bed_carries_its_weight`
+/// (its one-rank run) on 2 and 4 ranks: each comes to rest (the rest
+/// detector agreed over the ranks), keeps its 1,000 particles, and its
+/// floor carries the weight within 1e-6 (3e-11 measured on 2 ranks).
+#[test]
+fn the_settled_bed_carries_its_weight_on_two_and_four_ranks() {
+    let dir = scratch("mpi", "bed");
+    let case = dir.join("bed.toml");
+    std::fs::write(
+        &case,
+        r#"name = "bed"
+gravity = [0.0, 0.0, -9.81]
+[domain]
+min = [0.0, 0.0, 0.0]
+max = [2.5e-3, 2.5e-3, 1.0e-3]
+[domain.boundaries]
+x_min = "periodic"
+x_max = "periodic"
+y_min = "periodic"
+y_max = "periodic"
+[fluid]
+viscosity = 1.0e-3
+[[material]]
+name = "glass"
+density = 2500.0
+modulus = 1.0e5
+restitution = 0.1
+[[particles]]
+layout = "random_fill"
+material = "glass"
+size = { distribution = "uniform", min = 8.0e-5, max = 1.2e-4 }
+region_min = [0.0, 0.0, 0.0]
+region_max = [2.5e-3, 2.5e-3, 0.5e-3]
+count = 1000
+seed = 3
+[run]
+end_time = 4.0
+output_interval = 0.5
+"#,
+    )
+    .expect("write the case");
+    for ranks in [2, 4] {
+        let out = dir.join(format!("ranks{ranks}"));
+        run_on(ranks, &case, &out);
+        let s = summary(&out);
+        assert!(s["at_rest_since_s"].is_number(), "{ranks} ranks: the bed did not come to rest");
+        assert_eq!(s["particles"], 1000, "{ranks} ranks");
+        let rows = final_state(&out);
+        assert!(rows.iter().enumerate().all(|(k, r)| r[0] == k as f64), "{ranks} ranks: ids not 0..N once each");
+        let (floor, weight) = (s["floor_force_N"].as_f64().expect("floor"), s["weight_N"].as_f64().expect("weight"));
+        let error = (floor / weight - 1.0).abs();
+        assert!(error < 1e-6, "{ranks} ranks: floor reaction off weight by {error:.3e}");
+    }
+}
+
+/// `sedem verify column` on 2 ranks passes and prints the one-rank tables
+/// line for line (the column stands on one rank's side of the cut, the
+/// other rank owns none of it: the step, the rest and every check are
+/// agreed over both, to the bit).
+#[test]
+fn the_column_verification_passes_on_two_ranks() {
+    let tables = |ranks: usize| {
+        let out = sedem_on(ranks, &["verify", "column"]);
+        let text = String::from_utf8_lossy(&out.stdout).into_owned();
+        assert!(out.status.success(), "{ranks} ranks:\n{text}{}", String::from_utf8_lossy(&out.stderr));
+        text.lines().filter(|l| !l.starts_with("wall time")).map(str::to_owned).collect::<Vec<_>>()
+    };
+    let (one, two) = (tables(1), tables(2));
+    assert!(one.iter().any(|l| l.contains("floor contact")), "the table: {one:?}");
+    assert_eq!(one, two);
+}
+
+/// A box that cannot be cut among the ranks is refused before stepping,
+/// with exit code 2 and the fix: a sub-box thinner than the cut-off, and a
+/// periodic axis too short for its ranks.
+#[test]
+fn a_box_too_small_for_its_ranks_is_refused_with_the_fix() {
+    let dir = scratch("mpi", "small");
+    for (name, face, width) in [("thin", "wall", 1.0e-4), ("short", "periodic", 2.0e-4)] {
+        let case = dir.join(format!("{name}.toml"));
+        std::fs::write(
+            &case,
+            format!(
+                r#"name = "{name}"
+gravity = [0.0, 0.0, -9.81]
+[domain]
+min = [0.0, 0.0, 0.0]
+max = [{width:e}, 1.0e-4, 1.0e-3]
+[domain.boundaries]
+x_min = "{face}"
+x_max = "{face}"
+[fluid]
+viscosity = 1.0e-3
+[[material]]
+name = "glass"
+density = 2500.0
+modulus = 1.0e7
+[[particles]]
+layout = "column"
+material = "glass"
+diameter = 5.0e-5
+base = [5.0e-5, 5.0e-5, 1.0e-4]
+spacing = 1.0e-4
+count = 3
+[run]
+end_time = 1.0e-3
+output_interval = 1.0e-3
+"#
+            ),
+        )
+        .expect("write the case");
+        let out = dir.join(name);
+        let run = sedem_on(2, &["run", case.to_str().expect("path"), "--out", out.to_str().expect("path"), "--quiet"]);
+        let stderr = String::from_utf8_lossy(&run.stderr);
+        assert_eq!(run.status.code(), Some(2), "{name}: {stderr}");
+        assert!(stderr.contains("cannot be split among 2 ranks") && stderr.contains("fewer ranks"), "{name}: {stderr}");
+        assert!(!out.join("summary.json").exists(), "{name}: nothing is written");
+    }
+}
+
+/// The periodic suspension of `coupling::divergence_and_momentum` (165
+/// spheres in a cube of 12 d, 4 cells a side, inertia on) on 2 and 4
+/// ranks: the momentum of particles, fluid and the momentum in transit
+/// between them (`series.csv`'s momentum columns, read at every fluid
+/// step) stays within 1e-10 of its scale over the 25 fluid steps. The
+/// fluid is replicated on every rank and the ranks' deposits summed, so
+/// its steps are those of one rank.
+#[test]
+fn a_coupled_periodic_suspension_conserves_momentum_on_two_and_four_ranks() {
+    let dir = scratch("mpi", "momentum");
+    let case = dir.join("suspension.toml");
+    let (d, side) = (1.0e-4, 12.0e-4);
+    let text = format!(
+        r#"name = "suspension"
+gravity = [0.0, 0.0, -9.81]
+{cube}
+[fluid]
+viscosity = 0.01
+density = 1000.0
+coupling = true
+cell_size = {cell:e}
+drag = "di_felice"
+inertia = true
+time_step = 0.002
+[[material]]
+name = "glass"
+density = 2500.0
+modulus = 1.0e6
+[[particles]]
+layout = "random_fill"
+material = "glass"
+size = {{ distribution = "uniform", min = 8.0e-5, max = 1.2e-4 }}
+region_min = [0.0, 0.0, 0.0]
+region_max = [{side:e}, {side:e}, {side:e}]
+count = 165
+seed = 11
+[run]
+end_time = 0.05
+output_interval = 0.002
+"#,
+        cube = sedem::verify::coupling::periodic_cube(side),
+        cell = 3.0 * d
+    );
+    std::fs::write(&case, text).expect("write the case");
+    for ranks in [2, 4] {
+        let out = dir.join(format!("ranks{ranks}"));
+        run_on(ranks, &case, &out);
+        let series = std::fs::read_to_string(out.join("series.csv")).expect("series.csv");
+        let header: Vec<&str> = series.lines().next().expect("header").split(',').collect();
+        let column = |name: &str| header.iter().position(|h| *h == name).expect("a momentum column");
+        let (px, scale) = (column("momentum_x_N_s"), column("momentum_scale_N_s"));
+        let rows: Vec<Vec<f64>> =
+            series.lines().skip(1).map(|l| l.split(',').map(|v| v.parse().expect("a number")).collect()).collect();
+        assert!(rows.len() > 20, "{ranks} ranks: {} outputs", rows.len());
+        let start = &rows[0];
+        let worst = rows
+            .iter()
+            .map(|r| {
+                let change = (0..3).map(|a| (r[px + a] - start[px + a]).powi(2)).sum::<f64>().sqrt();
+                change / r[scale]
+            })
+            .fold(0.0, f64::max);
+        assert!(worst < 1e-10, "{ranks} ranks: momentum changed by {worst:.3e} of its scale");
+    }
+}
+
+/// Constant-pressure filtration (`cases/cake_pressure.toml`: a fed
+/// suspension builds a cake on a filter medium) on 1, 2 and 4 ranks to
+/// 0.3 s: at every output the cake's porosity and its pressure drop, and
+/// the bed's mean porosity, lie within 1 % of the one-rank run's. (The runs
+/// sum the forces in another order, so they part at the rounding level
+/// and, the settling being chaotic, visibly so after ~0.4 s; a cake's
+/// figures then fluctuate by tens of per cent from output to output in
+/// any run.)
+#[test]
+fn a_filter_cake_builds_alike_on_one_two_and_four_ranks() {
+    let dir = scratch("mpi", "cake");
+    let case = dir.join("cake.toml");
+    let text = crate::common::shipped_case("cake_pressure", &[("end_time", "end_time = 0.3".into())]);
+    std::fs::write(&case, text).expect("write the case");
+    let layer = |ranks: usize| -> Vec<Vec<f64>> {
+        let out = dir.join(format!("ranks{ranks}"));
+        run_on(ranks, &case, &out);
+        let text = std::fs::read_to_string(out.join("layer.csv")).expect("layer.csv");
+        text.lines().skip(2).map(|l| l.split(',').map(|v| v.parse().expect("a number")).collect()).collect()
+    };
+    let one = layer(1);
+    assert!(one.iter().filter(|r| r[3].is_finite()).count() >= 6, "outputs with a cake: {one:?}");
+    // mean porosity, cake porosity, pressure drop across the cake.
+    let compared = [(1, "mean porosity"), (3, "cake porosity"), (6, "cake pressure drop")];
+    for ranks in [2, 4] {
+        let rows = layer(ranks);
+        assert_eq!(rows.len(), one.len(), "{ranks} ranks: outputs");
+        for (row, reference) in rows.iter().zip(&one) {
+            for &(c, name) in &compared {
+                // Before the cake forms its figures are NaN, in every run.
+                assert_eq!(row[c].is_nan(), reference[c].is_nan(), "{ranks} ranks at t = {} s: {name}", row[0]);
+                if reference[c].is_nan() {
+                    continue;
+                }
+                let error = (row[c] / reference[c] - 1.0).abs();
+                assert!(error < 0.01, "{ranks} ranks at t = {} s: {name} off by {error:.3e}", row[0]);
+            }
+        }
+    }
+}

@@ -13,6 +13,7 @@
 //! s / d times as dense), while the hat sees its mean within a few per cent
 //! and reaches only half a diameter beyond the top of the sphere's layer.
 
+use super::SumOverRanks;
 use super::grid::{Grid, Lattice};
 use crate::geometry::Vec3;
 use crate::particles::Particles;
@@ -112,11 +113,12 @@ impl Columns {
     }
 
     /// Deposits the particles' volumes.
-    pub(super) fn deposit(&mut self, grid: &Grid, p: &Particles) {
+    pub(super) fn deposit(&mut self, grid: &Grid, p: &Particles, sum: SumOverRanks<'_>) {
         self.below.iter_mut().for_each(|v| *v = 0.0);
         let stride = self.slabs + 1;
         let last_slab = self.slabs as i64 - 1;
-        for (x, &r) in p.position.iter().zip(&p.radius) {
+        let owned = p.owned();
+        for (x, &r) in p.position[owned.clone()].iter().zip(&p.radius[owned]) {
             let weights = column_weights(grid, x, self.columns);
             let first = ((x.z - r - self.bottom) / self.thickness).floor() as i64;
             let last = ((x.z + r - self.bottom) / self.thickness).floor() as i64;
@@ -131,6 +133,7 @@ impl Columns {
                 }
             }
         }
+        sum(&mut self.below);
         for (column, integral) in self.below.chunks_mut(stride).zip(self.below_integral.chunks_mut(stride)) {
             integral[0] = 0.0;
             for s in 1..stride {
@@ -274,7 +277,7 @@ mod tests {
                 p.push(0, r, 2500.0, Vec3::from(x), Vec3::zeros());
             }
             let mut columns = Columns::new(&g, r);
-            columns.deposit(&g, &p);
+            columns.deposit(&g, &p, &|_| {});
             let total: f64 = (0..columns.columns).map(|c| columns.below[c * (columns.slabs + 1) + columns.slabs]).sum();
             assert!((total / (2.0 * volume) - 1.0).abs() < 1e-12, "{z:?}: {total:e}");
             // The pair across the periodic seam is 0.5 r apart in z.
@@ -312,7 +315,7 @@ mod tests {
                 }
             }
             let mut columns = Columns::new(&g, 0.5 * d);
-            columns.deposit(&g, &p);
+            columns.deposit(&g, &p, &|_| {});
             let phi = std::f64::consts::PI / 6.0 * (d / spacing).powi(3);
             for k in [0, 77, 300, 450, 511] {
                 let (porosity, own) = columns.porosity(&g, &p.position[k], 0.5 * d);

@@ -38,10 +38,17 @@ pub(super) fn deposit(stencil: &Stencil, field: &mut [f64], amount: f64) {
 /// Porosity of each cell of `grid` from the particles alone (the coupled
 /// fluid's kernel: solid volume is conserved to round-off).
 pub fn cell_porosity(grid: &Grid, p: &Particles) -> Vec<f64> {
+    cell_porosity_over_ranks(grid, p, &|_| {})
+}
+
+/// [`cell_porosity`] of the owned particles of every rank, their solid
+/// volumes summed by `sum`.
+pub(super) fn cell_porosity_over_ranks(grid: &Grid, p: &Particles, sum: SumOverRanks<'_>) -> Vec<f64> {
     let mut solid = vec![0.0; grid.cell_count()];
-    for k in 0..p.len() {
+    for k in p.owned() {
         deposit(&grid.stencil(Lattice::Cells, &p.position[k]), &mut solid, volume(p.radius[k]));
     }
+    sum(&mut solid);
     let cell_volume = grid.cell_volume();
     solid.iter().map(|v| 1.0 - v / cell_volume).collect()
 }
@@ -66,29 +73,31 @@ pub(super) fn volume(r: f64) -> f64 {
 }
 
 impl Fluid {
-    pub(super) fn deposit_porosity(&mut self, p: &Particles) {
-        self.porosity = cell_porosity(&self.grid, p);
+    pub(super) fn deposit_porosity(&mut self, p: &Particles, sum: SumOverRanks<'_>) {
+        self.porosity = cell_porosity_over_ranks(&self.grid, p, sum);
         if self.self_mobility.is_some() {
             self.held_solid.iter_mut().for_each(|s| *s = 0.0);
-            for k in (0..p.len()).filter(|&k| is_held(p, k)) {
+            for k in p.owned().filter(|&k| is_held(p, k)) {
                 deposit(&self.grid.stencil(Lattice::Cells, &p.position[k]), &mut self.held_solid, volume(p.radius[k]));
             }
+            sum(&mut self.held_solid);
             let cell_volume = self.grid.cell_volume();
             self.held_solid.iter_mut().for_each(|s| *s /= cell_volume);
         }
         if let Some(columns) = &mut self.columns {
-            columns.deposit(&self.grid, p);
+            columns.deposit(&self.grid, p, sum);
         }
         for f in &mut self.face_porosity {
             f.iter_mut().for_each(|e| *e = 0.0);
         }
-        for k in 0..p.len() {
+        for k in p.owned() {
             let v = volume(p.radius[k]);
             for a in 0..3 {
                 deposit(&self.grid.stencil(Lattice::Faces(a), &p.position[k]), &mut self.face_porosity[a], v);
             }
         }
         for a in 0..3 {
+            sum(&mut self.face_porosity[a]);
             let lattice = Lattice::Faces(a);
             for (n, e) in self.face_porosity[a].iter_mut().enumerate() {
                 *e = 1.0 - *e / self.grid.node_volume(lattice, n);
@@ -212,7 +221,7 @@ impl Fluid {
     /// Fluid velocity, pressure-gradient acceleration and drag factor at
     /// each particle for the coming interval.
     pub(super) fn hand_to_particles(&self, p: &mut Particles) {
-        for k in 0..p.len() {
+        for k in p.owned() {
             let s = stencils(&self.grid, &p.position[k]);
             let u = Vec3::from_fn(|a, _| sample(&s.faces[a], &self.velocity[a]));
             // With the face porosity's weights (not folded): the fluid's

@@ -49,6 +49,22 @@ use crate::persist::{Decoder, Encoder, Persist, StateError};
 use clamps::{ClampCounter, ClampCounts};
 use columns::Columns;
 pub use coupling::{cell_porosity, interval_velocity};
+
+/// Adds a rank's deposits on the grid over every rank of a run, in place
+/// (a no-op on one rank).
+pub type SumOverRanks<'a> = &'a dyn Fn(&mut [f64]);
+
+/// Sums several fields over the ranks in one call (one message of them all).
+fn sum_together(fields: &mut [&mut Vec<f64>], sum: SumOverRanks<'_>) {
+    let mut all: Vec<f64> = fields.iter().flat_map(|f| f.iter().copied()).collect();
+    sum(&mut all);
+    let mut at = 0;
+    for f in fields.iter_mut() {
+        let n = f.len();
+        f.copy_from_slice(&all[at..at + n]);
+        at += n;
+    }
+}
 use coupling::{deposit, is_held, stencils, volume};
 use drag::DragLaw;
 use faer::Par;
@@ -266,7 +282,7 @@ impl Fluid {
         };
         fluid.set_inflow_velocity();
         particles.enable_coupling();
-        fluid.deposit_porosity(particles);
+        fluid.deposit_porosity(particles, &|_| {});
         fluid.previous_porosity.clone_from(&fluid.porosity);
         fluid.previous_face_porosity.clone_from(&fluid.face_porosity);
         fluid.hand_to_particles(particles);
@@ -317,11 +333,25 @@ impl Fluid {
     /// `p.held` says which particles are held in a packing (their contacts,
     /// not their drag, set their motion over the coming step).
     pub fn exchange(&mut self, p: &mut Particles, par: Par) -> Result<ExchangeReport, SolveFailure> {
+        self.exchange_over_ranks(p, par, &|_| {})
+    }
+
+    /// [`Self::exchange`] of one rank of a run on several, whose fluid is
+    /// replicated on every rank: each rank deposits its owned particles'
+    /// porosity and drag on the grid, `sum` adds the deposits over the
+    /// ranks (the same sums on every rank), and every rank then takes the
+    /// same fluid step and hands its own particles their share.
+    pub fn exchange_over_ranks(
+        &mut self,
+        p: &mut Particles,
+        par: Par,
+        sum: SumOverRanks<'_>,
+    ) -> Result<ExchangeReport, SolveFailure> {
         let dt = self.settings.time_step;
         let clock = Instant::now();
         std::mem::swap(&mut self.previous_porosity, &mut self.porosity);
         std::mem::swap(&mut self.previous_face_porosity, &mut self.face_porosity);
-        self.deposit_porosity(p);
+        self.deposit_porosity(p, sum);
         if let Some(target) = self.settings.inflow_pressure {
             self.hold_inflow_pressure(target);
         }
@@ -341,7 +371,7 @@ impl Fluid {
         {
             field.iter_mut().for_each(|b| *b = 0.0);
         }
-        for k in 0..p.len() {
+        for k in p.owned() {
             let s = stencils(&self.grid, &p.position[k]);
             let mean_velocity = interval_velocity(p, k, dt);
             let factor = self.drag_factor(p, k, &s);
@@ -371,6 +401,14 @@ impl Fluid {
                 }
             }
             p.drag_impulse[k] = Vec3::zeros();
+        }
+        {
+            let mut deposits: Vec<&mut Vec<f64>> = taken.iter_mut().chain(held_taken.iter_mut()).collect();
+            deposits.extend(self.pressure_share.iter_mut());
+            deposits.extend(self.response.iter_mut());
+            deposits.extend(self.held_response.iter_mut());
+            deposits.extend(self.held_momentum.iter_mut());
+            sum_together(&mut deposits, sum);
         }
         let t_drag = clock.elapsed() - t_porosity;
 

@@ -1,7 +1,7 @@
 //! CSV time series: system figures, positions and contacts.
 
 use super::{OutputError, io_error};
-use crate::diagnostics::Snapshot;
+use crate::diagnostics::{self, Snapshot};
 use crate::layer::LayerDiagnostics;
 use crate::simulation::Simulation;
 use std::fs::File;
@@ -10,7 +10,8 @@ use std::path::{Path, PathBuf};
 
 /// Header of `series.csv`.
 pub const SERIES_HEADER: &str = "time_s,steps,dt_s,particles,contacts,kinetic_J,potential_J,elastic_J,\
-drag_dissipated_J,contact_dissipated_J,energy_drift_J,max_overlap_over_d,floor_force_N,weight_N";
+drag_dissipated_J,contact_dissipated_J,energy_drift_J,max_overlap_over_d,floor_force_N,weight_N,\
+momentum_x_N_s,momentum_y_N_s,momentum_z_N_s,momentum_scale_N_s";
 
 struct Csv {
     path: PathBuf,
@@ -137,9 +138,11 @@ impl SeriesWriter {
         let e0 = *self.initial_energy.get_or_insert(snap.mechanical());
         let drift = snap.mechanical() + snap.total_dissipated() - e0;
         let path = self.series.path.clone();
+        let (momentum, scale) = diagnostics::momentum_balance(sim);
         writeln!(
             self.series.out,
-            "{:.12e},{},{:.6e},{},{},{:.12e},{:.12e},{:.12e},{:.12e},{:.12e},{:.6e},{:.12e},{:.12e},{:.12e}",
+            "{:.12e},{},{:.6e},{},{},{:.12e},{:.12e},{:.12e},{:.12e},{:.12e},{:.6e},{:.12e},{:.12e},{:.12e},\
+             {:.15e},{:.15e},{:.15e},{:.6e}",
             snap.time,
             sim.steps(),
             sim.current_step(),
@@ -153,7 +156,11 @@ impl SeriesWriter {
             drift,
             snap.max_overlap,
             snap.wall_force("z_min"),
-            snap.weight
+            snap.weight,
+            momentum[0],
+            momentum[1],
+            momentum[2],
+            scale
         )
         .map_err(|e| io_error(&path, e))?;
         self.series.flush()?;

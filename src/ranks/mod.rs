@@ -63,8 +63,6 @@ pub struct Decomposition {
     receive: Vec<Vec<u32>>,
     /// The particle balance.
     pub imbalance: Imbalance,
-    /// Steps taken (for the traffic per step).
-    pub steps: u64,
     agreed: Option<AgreedTraffic>,
 }
 
@@ -104,7 +102,6 @@ impl Decomposition {
             send: Vec::new(),
             receive: Vec::new(),
             imbalance: Imbalance::default(),
-            steps: 0,
             agreed: None,
         })
     }
@@ -112,6 +109,20 @@ impl Decomposition {
     /// This rank.
     pub fn rank(&self) -> usize {
         self.comm.rank()
+    }
+
+    /// The layout of this run's particle records.
+    pub fn format(&self) -> RecordFormat {
+        self.format
+    }
+
+    /// Every rank's `spheres` (centre, m; radius, m), on every rank, in rank
+    /// order.
+    pub fn all_gather_spheres(&self, spheres: &[(Vec3, f64)]) -> Vec<(Vec3, f64)> {
+        let mine: Vec<f64> = spheres.iter().flat_map(|(x, r)| [x.x, x.y, x.z, *r]).collect();
+        let mut all = self.comm.gather(&mine).map(|parts| parts.concat()).unwrap_or_default();
+        self.comm.broadcast(&mut all);
+        all.chunks_exact(4).map(|c| (Vec3::new(c[0], c[1], c[2]), c[3])).collect()
     }
 
     /// Keeps the particles this rank owns (every rank built them all).
@@ -450,11 +461,12 @@ impl Decomposition {
         Some(gathered)
     }
 
-    /// Agrees on the traffic per step over the ranks (a collective call):
-    /// afterwards [`Self::traffic`] gives the mean and the largest.
-    pub fn agree_on_traffic(&mut self) {
+    /// Agrees on the traffic per step over `steps` steps over the ranks (a
+    /// collective call): afterwards [`Self::traffic`] gives the mean and the
+    /// largest.
+    pub fn agree_on_traffic(&mut self, steps: u64) {
         let t = self.comm.traffic();
-        let steps = self.steps.max(1) as f64;
+        let steps = steps.max(1) as f64;
         let mine = [t.messages as f64 / steps, t.bytes as f64 / steps, t.reductions as f64 / steps];
         let mut mean = mine;
         self.comm.sum(&mut mean);

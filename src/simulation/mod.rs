@@ -167,16 +167,6 @@ impl Simulation {
             RestDetector::new(body.drag && fluid.is_none(), case.file.run.rest_tolerance, figures.relaxation_range);
         let initial_count = particles.len();
         let ranks = if comm.size() > 1 {
-            if case.file.feed.is_some() || fluid.is_some() {
-                return Err(CaseError::new(
-                    if fluid.is_some() { "fluid.coupling" } else { "feed" },
-                    format!(
-                        "a {} cannot yet run on several ranks",
-                        if fluid.is_some() { "coupled fluid" } else { "particle feed" }
-                    ),
-                    "run this case on one rank (without mpirun), or with --no-coupling",
-                ));
-            }
             let ranks = Decomposition::new(comm, &domain, particles.record_format(), d_max + skin, d_max)
                 .map_err(|why| CaseError::new("domain", why, "see the message"))?;
             ranks.keep_owned(&mut particles);
@@ -217,8 +207,15 @@ impl Simulation {
             ranks,
         };
         sim.rebuild_neighbors();
-        sim.last_stats = sim.compute_forces(0.0);
-        sim.last_max_speed = sim.particles.velocity.iter().fold(0.0f64, |m, v| m.max(v.norm()));
+        let mut stats = sim.compute_forces(0.0);
+        let owned = sim.particles.owned();
+        let speed = sim.particles.velocity[owned].iter().fold(0.0f64, |m, v| m.max(v.norm()));
+        let mut start =
+            DriftReport { dissipated: 0.0, max_speed: speed, max_displacement: 0.0, max_moved: 0.0, non_finite: None };
+        sim.agree_on_step(&mut start, &mut stats, Ok(()))
+            .map_err(|b| CaseError::new("particles", b.cause, "see the message"))?;
+        sim.last_stats = stats;
+        sim.last_max_speed = start.max_speed;
         Ok(sim)
     }
 
@@ -244,7 +241,6 @@ impl Simulation {
         timer.lap(Stage::NeighborSearch);
         let mut stats = self.contact_forces(dt, &drift, moved);
         timer.lap(Stage::ContactForces);
-        self.return_ghost_forces();
         self.integrator.defer_kick(dt);
         let checked = self.check(&drift, &stats, dt);
         self.agree_on_step(&mut drift, &mut stats, checked)?;
@@ -293,14 +289,6 @@ impl Simulation {
         drift.max_moved
     }
 
-    /// On several ranks: the reactions this rank's pairs put on other
-    /// ranks' particles go to their owners.
-    fn return_ghost_forces(&mut self) {
-        if let Some(ranks) = &self.ranks {
-            ranks.return_ghost_forces(&mut self.particles);
-        }
-    }
-
     /// On several ranks: the step's statistics over every rank (so that
     /// every rank takes the same next step and stops at the same one), and
     /// the first failure of any rank, which every rank then reports.
@@ -310,8 +298,7 @@ impl Simulation {
         stats: &mut ContactStats,
         checked: Result<(), Blowup>,
     ) -> Result<(), Blowup> {
-        let Some(ranks) = &mut self.ranks else { return checked };
-        ranks.steps += 1;
+        let Some(ranks) = &self.ranks else { return checked };
         let size = ranks.comm.size();
         let failed = if checked.is_err() { (size - ranks.rank()) as f64 } else { 0.0 };
         let mut most = [
@@ -519,16 +506,39 @@ impl Simulation {
             return;
         }
         let inflow_volume = self.fluid.as_ref().map(|f| f.inflow_volume);
-        let fed = feed.place(self.time, inflow_volume, &self.particles, &self.domain);
+        let mut near = feed.near_slab(&self.particles);
+        if let Some(ranks) = &self.ranks {
+            near = ranks.all_gather_spheres(&near);
+        }
+        // Every rank places the same particles; each keeps those in its sub-box.
+        let fed = feed.place(self.time, inflow_volume, near, &self.domain);
         if fed.is_empty() {
             return;
         }
+        let carried = self.contact.carry_history(&self.neighbors, &self.particles.id);
+        let format = self.particles.record_format();
         let (material, density, velocity) = (feed.material, feed.density(), feed.entry_velocity);
+        if let Some(ranks) = &self.ranks {
+            ranks.strip_ghosts(&mut self.particles);
+        }
         for f in fed {
-            self.particles.append(self.next_id, material, f.radius, density, f.centre, velocity, f.relaxation_time);
+            let here = self.ranks.as_ref().is_none_or(|r| r.layout.owner(&f.centre) == r.rank());
+            if here {
+                let format = self.ranks.as_ref().map_or(format, |r| r.format());
+                self.particles.append_as(
+                    &format,
+                    self.next_id,
+                    material,
+                    f.radius,
+                    density,
+                    f.centre,
+                    velocity,
+                    f.relaxation_time,
+                );
+            }
             self.next_id += 1;
         }
-        self.rebuild_neighbors();
+        self.relist(carried);
     }
 
     /// The fluid step, if one is due: which particles are held, then the
@@ -542,7 +552,13 @@ impl Simulation {
         let clock = Instant::now();
         let par = if self.parallel { faer::Par::rayon(0) } else { faer::Par::Seq };
         held::update_held(&mut self.particles, &self.neighbors, &self.domain, &self.body.gravity, fluid);
-        fluid.exchange(&mut self.particles, par).map_err(|failure| Blowup {
+        let ranks = self.ranks.as_deref();
+        let sum = |field: &mut [f64]| {
+            if let Some(ranks) = ranks {
+                ranks.comm.sum(field);
+            }
+        };
+        fluid.exchange_over_ranks(&mut self.particles, par, &sum).map_err(|failure| Blowup {
             particle: None,
             time: self.time,
             cause: format!(
@@ -589,7 +605,7 @@ impl Simulation {
         // Closing times beyond four steps cannot limit the next step, which
         // at most doubles and keeps half the closing time as margin.
         let horizon = auto.then_some(Horizon { gravity: self.step_control.gravity, time: 4.0 * self.current_step() });
-        self.contact.compute(
+        let stats = self.contact.compute(
             &mut self.particles,
             &self.neighbors,
             &self.domain,
@@ -598,7 +614,14 @@ impl Simulation {
             &self.body.gravity,
             horizon,
             self.parallel,
-        )
+        );
+        // On several ranks, the reactions this rank's pairs put on other
+        // ranks' particles go to their owners (each rank's statistics stay
+        // its own; the step agrees on them).
+        if let Some(ranks) = &self.ranks {
+            ranks.return_ghost_forces(&mut self.particles);
+        }
+        stats
     }
 
     /// Rebuilds the neighbour list now: wraps the centres, drops particles

@@ -4,7 +4,8 @@
 use super::{Check, Table, edit};
 use crate::case::{Case, CaseError};
 use crate::contact::normal;
-use crate::diagnostics;
+use crate::diagnostics::Snapshot;
+use crate::ranks::Comm;
 use crate::simulation::{Blowup, RunOptions, Simulation};
 use std::time::{Duration, Instant};
 
@@ -131,12 +132,23 @@ pub struct ColumnRun {
 
 /// Runs the column to t = 1 s with the case's automatic step or `dt` (s).
 pub fn run_column(dt: Option<f64>) -> Result<ColumnRun, VerifyError> {
+    let run = run_column_on(dt, Comm::serial())?;
+    Ok(run.expect("one rank reports"))
+}
+
+/// [`run_column`] on the ranks of `comm`: rank 0 returns the run (the
+/// others None).
+pub fn run_column_on(dt: Option<f64>, comm: Comm) -> Result<Option<ColumnRun>, VerifyError> {
     let case = Case::parse(COLUMN_CASE, "column")?;
-    let mut sim = Simulation::new(&case, RunOptions { time_step: dt, ..Default::default() })?;
+    let mut sim = Simulation::new_on(&case, RunOptions { time_step: dt, ..Default::default() }, comm)?;
     let started = Instant::now();
     sim.advance_to(case.file.run.end_time)?;
     let wall = started.elapsed();
-    let snap = diagnostics::measure(&sim);
+    Ok(sim.observe(|sim, snap| column_checks(sim, snap, dt, wall)))
+}
+
+/// The checks of the column `sim` has run, measured as `snap`.
+fn column_checks(sim: &Simulation, snap: &Snapshot, dt: Option<f64>, wall: Duration) -> ColumnRun {
     let phys = ColumnPhysics::paper();
     let d = 2.0 * phys.radius;
     let mut checks = Vec::new();
@@ -184,7 +196,7 @@ pub fn run_column(dt: Option<f64>) -> Result<ColumnRun, VerifyError> {
         ),
         checks,
     };
-    Ok(ColumnRun { table, steps: sim.steps(), wall, max_overlap_error, first_landing_error })
+    ColumnRun { table, steps: sim.steps(), wall, max_overlap_error, first_landing_error }
 }
 
 /// One particle of the paper's column released 0.05 mm above the floor
