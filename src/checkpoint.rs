@@ -21,7 +21,7 @@ use std::path::{Path, PathBuf};
 pub const FOLDER: &str = "checkpoints";
 
 /// Version of the file layout; a sedem that reads another refuses it.
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 
 /// Checkpoints kept in a run folder (the newest ones).
 const KEEP: usize = 2;
@@ -123,8 +123,9 @@ pub struct Checkpoint {
     pub position: RunPosition,
     /// Newer checkpoint files that could not be used (see [`Self::newest`]).
     pub passed_over: Vec<PathBuf>,
-    payload: Vec<u8>,
-    state_at: usize,
+    /// Each rank's state, one for a run on one rank.
+    states: Vec<Vec<u8>>,
+    payload_bytes: usize,
 }
 
 fn encode_position(out: &mut Encoder, position: &RunPosition) {
@@ -185,6 +186,28 @@ pub fn write(
     sim: &Simulation,
     position: &RunPosition,
 ) -> Result<(PathBuf, u64), CheckpointError> {
+    let state = encode_state(sim);
+    write_states(dir, case, options, end_time, (sim.time(), sim.steps()), position, &[state])
+}
+
+/// The state of `sim` (one rank's, on several) as a checkpoint stores it.
+pub fn encode_state(sim: &Simulation) -> Vec<u8> {
+    let mut out = Encoder::new();
+    sim.save(&mut out);
+    out.into_bytes()
+}
+
+/// [`write`] of a run on `states.len()` ranks, rank k's state
+/// ([`encode_state`]) in `states[k]`, at `(time, steps)` (s, steps).
+pub fn write_states(
+    dir: &Path,
+    case: &Case,
+    options: StoredOptions,
+    end_time: f64,
+    (time, steps): (f64, u64),
+    position: &RunPosition,
+    states: &[Vec<u8>],
+) -> Result<(PathBuf, u64), CheckpointError> {
     let folder = dir.join(FOLDER);
     let fail = |path: &Path, e: std::io::Error| CheckpointError {
         path: path.to_path_buf(),
@@ -202,15 +225,18 @@ pub fn write(
     out.value(options.no_coupling);
     out.value(options.parallel);
     out.value(end_time);
-    out.value(sim.time());
-    out.value(sim.steps());
+    out.value(time);
+    out.value(steps);
     encode_position(&mut out, position);
-    sim.save(&mut out);
+    out.value(states.len() as u64);
+    for state in states {
+        out.values(state);
+    }
     let payload = out.into_bytes();
 
     let temporary = folder.join(".checkpoint.partial");
     // Twenty digits hold any step count, so the names sort as the steps.
-    let path = folder.join(format!("checkpoint-{:020}.sedem", sim.steps()));
+    let path = folder.join(format!("checkpoint-{steps:020}.sedem"));
     let mut file = File::create(&temporary).map_err(|e| fail(&temporary, e))?;
     let mut header = Vec::with_capacity(HEADER_BYTES);
     header.extend_from_slice(&MAGIC);
@@ -290,11 +316,21 @@ impl Checkpoint {
             let times = [input.value()?, input.value()?];
             let steps = input.value()?;
             let position = decode_position(&mut input)?;
-            Ok(((sedem_version, case_name, case_text, case_crc, overrides), options, times, steps, position))
+            let ranks = input.value::<u64>()?;
+            let states = (0..ranks).map(|_| input.values::<u8>()).collect::<Result<Vec<_>, _>>()?;
+            Ok(((sedem_version, case_name, case_text, case_crc, overrides), options, times, steps, position, states))
         })();
-        let ((sedem_version, case_name, case_text, case_crc, overrides), options, [end_time, time], steps, position) =
-            decoded.map_err(|e| fail(format!("unreadable: {e}")))?;
-        let state_at = payload.len() - input.remaining();
+        let (
+            (sedem_version, case_name, case_text, case_crc, overrides),
+            options,
+            [end_time, time],
+            steps,
+            position,
+            states,
+        ) = decoded.map_err(|e| fail(format!("unreadable: {e}")))?;
+        if !input.finished() {
+            return Err(fail("unreadable: bytes are left over after the states".into()));
+        }
         if crc32fast::hash(case_text.as_bytes()) != case_crc {
             return Err(fail("corrupt: the stored case does not match its checksum".into()));
         }
@@ -317,8 +353,8 @@ impl Checkpoint {
             steps,
             position,
             passed_over: Vec::new(),
-            payload,
-            state_at,
+            states,
+            payload_bytes: payload.len(),
         })
     }
 
@@ -370,7 +406,22 @@ impl Checkpoint {
     /// with `changed` from that case changed (a forced resume: see
     /// [`Simulation::restore_under`]).
     pub fn restore(&self, sim: &mut Simulation, changed: Option<&Case>) -> Result<(), CheckpointError> {
-        let mut input = Decoder::new(&self.payload[self.state_at..]);
+        let (rank, ranks) = sim.ranks().map_or((0, 1), |r| (r.rank(), r.comm.size()));
+        if self.states.len() != ranks {
+            return Err(CheckpointError {
+                path: self.path.clone(),
+                message: format!(
+                    "it holds a run on {} rank(s) and this run has {ranks}: resume it with {}",
+                    self.states.len(),
+                    if self.states.len() == 1 {
+                        "one rank (without mpirun)".to_string()
+                    } else {
+                        format!("mpirun -n {}", self.states.len())
+                    }
+                ),
+            });
+        }
+        let mut input = Decoder::new(&self.states[rank]);
         let restored = match changed {
             Some(case) => sim.restore_under(case, &mut input),
             None => sim.restore(&mut input),
@@ -386,7 +437,12 @@ impl Checkpoint {
 
     /// Size of the file, bytes.
     pub fn size(&self) -> usize {
-        HEADER_BYTES + self.payload.len()
+        HEADER_BYTES + self.payload_bytes
+    }
+
+    /// Ranks of the run it holds.
+    pub fn ranks(&self) -> usize {
+        self.states.len()
     }
 
     /// Renames the newer files that could not be used to `*.corrupt`, out

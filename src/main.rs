@@ -359,18 +359,9 @@ fn run_command(what: What, flags: RunFlags) -> ExitCode {
     on_interrupt(&settings.interrupt, "stopping at the next output time with a checkpoint");
     let (name, result) = match &what {
         What::Run(case) => (case.name.clone(), pool.install(|| run::run_on(case, &settings, comm))),
-        What::Resume(..) if comm.size() > 1 => {
-            if root {
-                eprintln!(
-                    "a run cannot be resumed on {} ranks: checkpoints are written by runs on one rank; \
-                     resume without mpirun",
-                    comm.size()
-                );
-            }
-            return ExitCode::from(2);
-        }
         What::Resume(checkpoint, case) => {
-            (settings.out_dir.display().to_string(), pool.install(|| run::resume(checkpoint, case.as_ref(), &settings)))
+            let resumed = pool.install(|| run::resume_on(checkpoint, case.as_ref(), &settings, comm));
+            (settings.out_dir.display().to_string(), resumed)
         }
     };
     if !root {

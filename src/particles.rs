@@ -517,6 +517,8 @@ impl Persist for Particles {
         out.values(&self.fluid_spin);
         out.values(&self.wall_contacts);
         out.value(self.wall_count as u64);
+        out.value(self.ghosts_below as u64);
+        out.value(self.ghosts_above as u64);
     }
 
     fn restore(&mut self, input: &mut Decoder) -> Result<(), StateError> {
@@ -552,6 +554,11 @@ impl Persist for Particles {
         input.values_into(&mut self.fluid_spin)?;
         input.values_into(&mut self.wall_contacts)?;
         self.wall_count = input.value::<u64>()? as usize;
+        self.ghosts_below = input.value::<u64>()? as usize;
+        self.ghosts_above = input.value::<u64>()? as usize;
+        if self.ghosts_below + self.ghosts_above > self.id.len() {
+            return Err(StateError("the stored ghost counts exceed the particles".into()));
+        }
         // A case resumed under `--force` may keep its centres otherwise than
         // the run that was checkpointed.
         if self.plain_centres && !self.position_low.is_empty() {

@@ -273,31 +273,19 @@ pub fn run(case: &Case, settings: &RunSettings) -> Result<RunReport, RunError> {
 /// Checkpoints are written on one rank only.
 pub fn run_on(case: &Case, settings: &RunSettings, comm: Comm) -> Result<RunReport, RunError> {
     let mut sim = Simulation::new_on(case, settings.options, comm)?;
-    let lock = if sim.is_root() {
+    let opened = sim.as_gathered(|sim| -> Result<(RunLock, Outputs), RunError> {
         let lock = RunLock::take(&settings.out_dir)?;
         output::prepare_folder(&settings.out_dir, settings.force)?;
-        Some(lock)
-    } else {
-        None
-    };
-    let mut outputs = match &lock {
-        Some(_) => {
-            Some(sim.as_gathered(|sim| Outputs::create(&settings.out_dir, case, sim, settings.force)).transpose()?)
+        Ok((lock, Outputs::create(&settings.out_dir, case, sim, settings.force)?))
+    });
+    let (lock, mut outputs) = agree_opened(&sim, opened, &settings.out_dir)?.unzip();
+    let recorded = sim.observe(|sim, measured| -> Result<Snapshot, OutputError> {
+        if let Some(outputs) = &mut outputs {
+            outputs.record(sim, measured)?;
         }
-        None => {
-            sim.as_gathered(|_| ());
-            None
-        }
-    }
-    .flatten();
-    let last = sim
-        .observe(|sim, measured| -> Result<Snapshot, OutputError> {
-            if let Some(outputs) = &mut outputs {
-                outputs.record(sim, measured)?;
-            }
-            Ok(measured.clone())
-        })
-        .transpose()?;
+        Ok(measured.clone())
+    });
+    let last = agree_recorded(&sim, recorded, &settings.out_dir)?;
     let last = last.unwrap_or_else(|| diagnostics::measure(&sim));
     let runner = Runner {
         case,
@@ -324,15 +312,33 @@ pub fn run_on(case: &Case, settings: &RunSettings, comm: Comm) -> Result<RunRepo
 /// appended to; nothing is touched until the checkpoint, the case and the
 /// files have all been checked.
 pub fn resume(checkpoint: &Checkpoint, given: Option<&Case>, settings: &RunSettings) -> Result<RunReport, RunError> {
+    resume_on(checkpoint, given, settings, Comm::serial())
+}
+
+/// [`resume`] on the ranks of `comm`, as many as the run that wrote the
+/// checkpoint: each rank takes up its own state, rank 0 the files.
+pub fn resume_on(
+    checkpoint: &Checkpoint,
+    given: Option<&Case>,
+    settings: &RunSettings,
+    comm: Comm,
+) -> Result<RunReport, RunError> {
     let Resumed { case, end, changed } = checkpoint::case_to_resume(checkpoint, given, settings.force)?;
     let stored = checkpoint.options;
-    let mut sim = Simulation::new(&case, stored.run_options())?;
+    let mut sim = Simulation::new_on(&case, stored.run_options(), comm)?;
     checkpoint.restore(&mut sim, changed.then_some(&case))?;
-    let lock = RunLock::take(&settings.out_dir)?;
     let position = checkpoint.position.clone();
-    let outputs = Outputs::reopen(&settings.out_dir, &case, &sim, &position)?;
-    checkpoint.set_aside_passed_over()?;
-    let last = sim.with_synchronised(diagnostics::measure);
+    // Every rank has read the checkpoint by now (building the simulation
+    // agreed on its first step), so rank 0 may set passed-over files aside.
+    let opened = sim.as_gathered(|sim| -> Result<(RunLock, Outputs), RunError> {
+        let lock = RunLock::take(&settings.out_dir)?;
+        let outputs = Outputs::reopen(&settings.out_dir, &case, sim, &position)?;
+        checkpoint.set_aside_passed_over()?;
+        Ok((lock, outputs))
+    });
+    let (lock, outputs) = agree_opened(&sim, opened, &settings.out_dir)?.unzip();
+    let last = sim.observe(|_, measured| measured.clone());
+    let last = last.unwrap_or_else(|| diagnostics::measure(&sim));
     let mut history = RunHistory {
         overrides: case.overrides.clone(),
         resumes: position.resumes.clone(),
@@ -350,10 +356,10 @@ pub fn resume(checkpoint: &Checkpoint, given: Option<&Case>, settings: &RunSetti
     let runner = Runner {
         case: &case,
         dir: settings.out_dir.clone(),
-        _lock: Some(lock),
+        _lock: lock,
         options: stored,
         sim,
-        outputs: Some(outputs),
+        outputs,
         next_output,
         recorded: position.recorded,
         initial_energy: position.initial_energy,
@@ -432,7 +438,7 @@ impl Runner<'_> {
             }
             Ok(measured.clone())
         });
-        if let Some(measured) = seen.transpose()? {
+        if let Some(measured) = agree_recorded(&self.sim, seen, &self.dir)? {
             self.last = measured;
         }
         self.recorded = self.sim.time();
@@ -464,15 +470,17 @@ impl Runner<'_> {
     /// (a full disk, say) is reported and the run goes on: the outputs are
     /// worth more than the checkpoint, and a resume takes the one before.
     fn checkpoint(&mut self, started: Instant) -> Result<(), OutputError> {
-        if self.sim.ranks().is_some() {
-            // Checkpoints hold one rank's state; a run on several syncs its
-            // files only.
-            self.position(started)?;
-            return Ok(());
-        }
         let clock = Instant::now();
         let position = self.position(started)?;
-        match checkpoint::write(&self.dir, self.case, self.options, self.end, &self.sim, &position) {
+        // On several ranks rank 0 writes every rank's state into one file.
+        let state = checkpoint::encode_state(&self.sim);
+        let states = match self.sim.ranks() {
+            Some(ranks) => ranks.comm.gather_bytes(&state),
+            None => Some(vec![state]),
+        };
+        let Some(states) = states else { return Ok(()) };
+        let at = (self.sim.time(), self.sim.steps());
+        match checkpoint::write_states(&self.dir, self.case, self.options, self.end, at, &position, &states) {
             Ok((path, bytes)) => {
                 self.history.checkpoints_written += 1;
                 let write_seconds = clock.elapsed().as_secs_f64();
@@ -593,6 +601,39 @@ impl RunLock {
         })?;
         Ok(RunLock { _held: file })
     }
+}
+
+/// What rank 0 opened (None on the other ranks), once every rank knows
+/// that it could: a rank 0 that could not stops them all.
+fn agree_opened<T>(sim: &Simulation, opened: Option<Result<T, RunError>>, dir: &Path) -> Result<Option<T>, RunError> {
+    let failed = sim.any_rank(matches!(opened, Some(Err(_))));
+    match opened {
+        Some(Err(e)) => Err(e),
+        _ if failed => Err(RunError::Output(stopped_by_rank_0(dir))),
+        Some(Ok(opened)) => Ok(Some(opened)),
+        None => Ok(None),
+    }
+}
+
+/// What rank 0 recorded (None on the other ranks), once every rank knows
+/// that it could.
+fn agree_recorded(
+    sim: &Simulation,
+    recorded: Option<Result<Snapshot, OutputError>>,
+    dir: &Path,
+) -> Result<Option<Snapshot>, OutputError> {
+    let failed = sim.any_rank(matches!(recorded, Some(Err(_))));
+    match recorded {
+        Some(Err(e)) => Err(e),
+        _ if failed => Err(stopped_by_rank_0(dir)),
+        Some(Ok(snapshot)) => Ok(Some(snapshot)),
+        None => Ok(None),
+    }
+}
+
+/// The error of the ranks other than 0 when rank 0 cannot write the files.
+fn stopped_by_rank_0(dir: &Path) -> OutputError {
+    OutputError { path: dir.to_path_buf(), message: "rank 0 could not write the outputs (it says why)".into() }
 }
 
 /// The first multiple of `interval` (s) after `time` (s).

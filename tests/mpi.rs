@@ -401,3 +401,41 @@ fn a_filter_cake_builds_alike_on_one_two_and_four_ranks() {
         }
     }
 }
+
+/// A run on 2 ranks resumed on 2 ranks from its checkpoint at 1 ms (the
+/// one at its end removed) ends with the same `final_state.csv` and
+/// `series.csv`, to the byte, as the run made in one go: each rank's state,
+/// its ghosts and contact springs included, is in the one checkpoint file
+/// rank 0 writes. The checkpoint is refused on one rank, naming the ranks
+/// to use.
+#[test]
+fn a_run_checkpointed_on_two_ranks_resumes_on_two_ranks_bit_for_bit() {
+    let dir = scratch("mpi", "resume");
+    let (text, _) = gas_case();
+    let case = dir.join("gas.toml");
+    let text =
+        text.replace("output_interval = 1.0e-3", "output_interval = 5.0e-4\n[output]\ncheckpoint_interval = 1.0e-3");
+    std::fs::write(&case, text).expect("write the case");
+    let out = dir.join("run");
+    run_on(2, &case, &out);
+    let whole: Vec<Vec<u8>> =
+        ["final_state.csv", "series.csv"].iter().map(|f| std::fs::read(out.join(f)).expect("an output")).collect();
+    let mut checkpoints: Vec<_> = std::fs::read_dir(out.join("checkpoints"))
+        .expect("checkpoints")
+        .map(|e| e.expect("entry").path())
+        .filter(|p| p.extension().is_some_and(|e| e == "sedem"))
+        .collect();
+    checkpoints.sort();
+    assert_eq!(checkpoints.len(), 2, "the checkpoints at 1 ms and at the end");
+    std::fs::remove_file(&checkpoints[1]).expect("remove the checkpoint at the end");
+    let folder = out.to_str().expect("path");
+    let on_one = sedem_on(1, &["resume", folder, "--quiet"]);
+    let stderr = String::from_utf8_lossy(&on_one.stderr);
+    assert!(on_one.status.code() == Some(2) && stderr.contains("mpirun -n 2"), "{stderr}");
+    let resumed = sedem_on(2, &["resume", folder, "--quiet", "--threads", "1"]);
+    assert!(resumed.status.success(), "{}", String::from_utf8_lossy(&resumed.stderr));
+    for (file, bytes) in ["final_state.csv", "series.csv"].iter().zip(&whole) {
+        let again = std::fs::read(out.join(file)).expect("an output");
+        assert!(&again == bytes, "{file} differs between the run in one go and the resumed one");
+    }
+}

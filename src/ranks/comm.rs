@@ -91,6 +91,11 @@ impl Comm {
         self.traffic.get()
     }
 
+    /// Sets what this rank has sent so far (a resumed run's counts).
+    pub fn set_traffic(&self, traffic: Traffic) {
+        self.traffic.set(traffic);
+    }
+
     fn count_reduction(&self, values: usize) {
         let mut t = self.traffic.get();
         t.reductions += 1;

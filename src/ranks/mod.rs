@@ -23,6 +23,7 @@ pub mod layout;
 use crate::contact_state::ContactState;
 use crate::geometry::Vec3;
 use crate::particles::{Particles, RecordFormat};
+use crate::persist::{Decoder, Encoder, Persist, StateError};
 use crate::walls::Domain;
 pub use comm::{Comm, Traffic};
 pub use layout::Layout;
@@ -483,6 +484,70 @@ impl Decomposition {
     /// The traffic agreed on last (None before [`Self::agree_on_traffic`]).
     pub fn traffic(&self) -> Option<AgreedTraffic> {
         self.agreed
+    }
+}
+
+impl Persist for Decomposition {
+    /// The cuts, the partners, the ghost lists, the balance and the traffic
+    /// so far: what the next step reads, and what the summary reports.
+    fn save(&self, out: &mut Encoder) {
+        out.section("ranks");
+        out.value(self.comm.size() as u64);
+        out.values(&self.layout.cuts[0]);
+        out.values(&self.layout.cuts[1]);
+        let partners: Vec<u64> = self.partners.iter().map(|&p| p as u64).collect();
+        out.values(&partners);
+        for list in self.send.iter().chain(&self.receive) {
+            out.values(list);
+        }
+        let b = &self.imbalance;
+        out.values(&[b.last, b.max, b.sum]);
+        out.values(&[b.rebuilds, b.rebalances]);
+        let t = self.comm.traffic();
+        out.values(&[t.messages, t.bytes, t.reductions, t.reduced_values]);
+    }
+
+    fn restore(&mut self, input: &mut Decoder) -> Result<(), StateError> {
+        input.section("ranks")?;
+        if input.value::<u64>()? as usize != self.comm.size() {
+            return Err(StateError("the checkpoint was written on another number of ranks".into()));
+        }
+        let cuts = [input.values::<f64>()?, input.values::<f64>()?];
+        if (0..2).any(|a| cuts[a].len() != self.layout.cuts[a].len()) {
+            return Err(StateError("the stored cuts do not fit this decomposition".into()));
+        }
+        self.layout.cuts = cuts;
+        self.partners = input.values::<u64>()?.into_iter().map(|p| p as usize).collect();
+        if self.partners.iter().any(|&p| p >= self.comm.size() || p == self.rank()) {
+            return Err(StateError("the stored partner ranks are out of range".into()));
+        }
+        let lists = (0..2 * self.partners.len()).map(|_| input.values::<u32>()).collect::<Result<Vec<_>, _>>()?;
+        let (send, receive) = lists.split_at(self.partners.len());
+        self.send = send.to_vec();
+        self.receive = receive.to_vec();
+        let [last, max, sum] = input.values::<f64>()?[..] else {
+            return Err(StateError("the stored balance is incomplete".into()));
+        };
+        let [rebuilds, rebalances] = input.values::<u64>()?[..] else {
+            return Err(StateError("the stored balance is incomplete".into()));
+        };
+        self.imbalance = Imbalance { last, max, sum, rebuilds, rebalances };
+        let [messages, bytes, reductions, reduced_values] = input.values::<u64>()?[..] else {
+            return Err(StateError("the stored traffic is incomplete".into()));
+        };
+        self.comm.set_traffic(Traffic { messages, bytes, reductions, reduced_values });
+        Ok(())
+    }
+}
+
+impl Decomposition {
+    /// Checks that the ghost lists of a restored rank name slots of `p`.
+    pub fn check_slots(&self, p: &Particles) -> Result<(), StateError> {
+        let n = p.len() as u32;
+        if self.send.iter().chain(&self.receive).flatten().any(|&k| k >= n) {
+            return Err(StateError("the stored ghost lists name slots beyond the particles".into()));
+        }
+        Ok(())
     }
 }
 

@@ -916,6 +916,10 @@ impl Persist for Simulation {
         if let Some(feed) = &self.feed {
             feed.save(out);
         }
+        out.value(self.ranks.is_some());
+        if let Some(ranks) = &self.ranks {
+            ranks.save(out);
+        }
     }
 
     fn restore(&mut self, input: &mut Decoder) -> Result<(), StateError> {
@@ -954,6 +958,17 @@ impl Persist for Simulation {
             (Some(feed), true) => feed.restore(input)?,
             (None, false) => {}
             _ => return Err(StateError("the checkpoint and this case differ in having a [feed]".into())),
+        }
+        let ranked = input.value::<bool>()?;
+        match (&mut self.ranks, ranked) {
+            (Some(ranks), true) => {
+                ranks.restore(input)?;
+                ranks.check_slots(&self.particles)?;
+                let (origin, lengths, periodic) = ranks.layout.region(ranks.rank(), &self.domain);
+                self.neighbors.set_region(origin, lengths, periodic);
+            }
+            (None, false) => {}
+            _ => return Err(StateError("the checkpoint and this run differ in running on several ranks".into())),
         }
         let pairs = self.neighbors.pair_count();
         if self.neighbors.slot_count() > self.particles.len()
