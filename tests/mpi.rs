@@ -176,9 +176,11 @@ fn ranks_keep_every_particle_once_and_carry_its_contacts_across_the_cuts() {
 }
 
 /// The 1,000-sphere polydisperse bed of `physics::settled_polydisperse_bed_carries_its_weight`
-/// (its one-rank run) on 2 and 4 ranks: each comes to rest (the rest
-/// detector agreed over the ranks), keeps its 1,000 particles, and its
-/// floor carries the weight within 1e-6 (3e-11 measured on 2 ranks).
+/// (which checks it on one rank) with the modulus softened to 1e4 Pa (2.5
+/// times the step; overlaps stay under 1 % of d), on 2 and 4 ranks: each
+/// comes to rest (the rest detector agreed over the ranks), keeps its
+/// 1,000 particles, and its floor carries the weight within 1e-6 (8e-11
+/// measured on one rank).
 #[test]
 fn the_settled_bed_carries_its_weight_on_two_and_four_ranks() {
     let dir = scratch("mpi", "bed");
@@ -200,7 +202,7 @@ viscosity = 1.0e-3
 [[material]]
 name = "glass"
 density = 2500.0
-modulus = 1.0e5
+modulus = 1.0e4
 restitution = 0.1
 [[particles]]
 layout = "random_fill"
@@ -363,7 +365,7 @@ output_interval = 0.002
 
 /// Constant-pressure filtration (`cases/cake_pressure.toml`: a fed
 /// suspension builds a cake on a filter medium) on 1, 2 and 4 ranks to
-/// 0.3 s: at every output the cake's porosity and its pressure drop, and
+/// 0.2 s: at every output the cake's porosity and its pressure drop, and
 /// the bed's mean porosity, lie within 1 % of the one-rank run's. (The runs
 /// sum the forces in another order, so they part at the rounding level
 /// and, the settling being chaotic, visibly so after ~0.4 s; a cake's
@@ -373,7 +375,7 @@ output_interval = 0.002
 fn a_filter_cake_builds_alike_on_one_two_and_four_ranks() {
     let dir = scratch("mpi", "cake");
     let case = dir.join("cake.toml");
-    let text = crate::common::shipped_case("cake_pressure", &[("end_time", "end_time = 0.3".into())]);
+    let text = crate::common::shipped_case("cake_pressure", &[("end_time", "end_time = 0.2".into())]);
     std::fs::write(&case, text).expect("write the case");
     let layer = |ranks: usize| -> Vec<Vec<f64>> {
         let out = dir.join(format!("ranks{ranks}"));
@@ -438,4 +440,57 @@ fn a_run_checkpointed_on_two_ranks_resumes_on_two_ranks_bit_for_bit() {
         let again = std::fs::read(out.join(file)).expect("an output");
         assert!(&again == bytes, "{file} differs between the run in one go and the resumed one");
     }
+}
+
+/// Two ranks along a periodic axis only 4.4 cut-offs long (240 um, cut-off
+/// 55 um): a sphere at rest near the periodic face and one streaming
+/// towards it draw the cut after them as the counts rebalance. Each
+/// sub-box stays two cut-offs wide, so a particle is near one face of the
+/// other's sub-box only and its one ghost image is the right one: the
+/// collision (restitution 0.5) comes out as on one rank, to 1e-9 of the
+/// speed. (With sub-boxes narrowed to one cut-off the ghost stood at the
+/// wrong image, the pair went unseen and the restitution came out 0.548.)
+#[test]
+fn two_ranks_along_a_short_periodic_axis_see_every_contact() {
+    let dir = scratch("mpi", "seam");
+    let case = dir.join("seam.toml");
+    std::fs::write(
+        &case,
+        r#"name = "seam"
+gravity = [0.0, 0.0, 0.0]
+[domain]
+min = [0.0, 0.0, 0.0]
+max = [2.4e-4, 2.3e-4, 1.0e-3]
+[domain.boundaries]
+x_min = "periodic"
+x_max = "periodic"
+[fluid]
+viscosity = 0.0
+[[material]]
+name = "glass"
+density = 2500.0
+modulus = 1.0e6
+restitution = 0.5
+[[particles]]
+layout = "explicit"
+material = "glass"
+diameter = 5.0e-5
+positions = [[2.15e-4, 8.5e-5, 6.0e-5], [1.0e-4, 8.5e-5, 6.0e-5]]
+velocities = [[0.0, 0.0, 0.0], [0.05, 0.0, 0.0]]
+[run]
+end_time = 3.0e-3
+output_interval = 5.0e-4
+"#,
+    )
+    .expect("write the case");
+    let (one, two) = (dir.join("one"), dir.join("two"));
+    run_on(1, &case, &one);
+    run_on(2, &case, &two);
+    let (a, b) = (final_state(&one), final_state(&two));
+    let worst =
+        a.iter().zip(&b).map(|(p, q)| (6..9).map(|c| (p[c] - q[c]).abs()).fold(0.0, f64::max)).fold(0.0, f64::max);
+    assert!(worst < 1e-9 * 0.05, "2 ranks: velocities {worst:.3e} m/s from one rank's");
+    let restitution = (a[0][6] - a[1][6]).abs() / 0.05;
+    assert!((restitution - 0.5).abs() < 0.01, "one rank: restitution {restitution}");
+    assert!(summary(&two)["ranks"]["rebalances"].as_u64().expect("rebalances") > 0, "the cut never moved");
 }

@@ -120,6 +120,16 @@ impl ClampCounter {
         }
     }
 
+    /// Times `clamp` acted since the fluid step began.
+    pub(super) fn in_this_step(&self, clamp: Clamp) -> u64 {
+        self.times[clamp as usize].load(Ordering::Relaxed) - self.at_step_start[clamp as usize]
+    }
+
+    /// Sets the times `clamp` acted in this fluid step (every rank's, summed).
+    pub(super) fn set_in_this_step(&mut self, clamp: Clamp, times: u64) {
+        *self.times[clamp as usize].get_mut() = self.at_step_start[clamp as usize] + times;
+    }
+
     /// Closes a fluid step: each clamp that acted since the last call has
     /// one more fluid step.
     pub(super) fn end_step(&mut self) {

@@ -46,7 +46,7 @@ pub use crate::case::{DragPorosity, PressurePreconditioner};
 use crate::geometry::Vec3;
 use crate::particles::Particles;
 use crate::persist::{Decoder, Encoder, Persist, StateError};
-use clamps::{ClampCounter, ClampCounts};
+use clamps::{Clamp, ClampCounter, ClampCounts};
 use columns::Columns;
 pub use coupling::{cell_porosity, interval_velocity};
 
@@ -448,6 +448,11 @@ impl Fluid {
             }
         }
         self.hand_to_particles(p);
+        // The drag's floor acts per particle, so on several ranks each saw
+        // its own; the grid's clamps act alike on every rank.
+        let mut drag_clamps = [self.clamps.in_this_step(Clamp::DragPorosity) as f64];
+        sum(&mut drag_clamps);
+        self.clamps.set_in_this_step(Clamp::DragPorosity, drag_clamps[0] as u64);
         self.counters.porosity += t_porosity;
         self.counters.drag += t_drag + (clock.elapsed() - t_porosity - t_drag - t_momentum - t_pressure);
         self.counters.momentum += t_momentum;

@@ -235,14 +235,20 @@ impl Layout {
                 let old = self.cuts[a][k];
                 self.cuts[a][k] = old + (target - old).clamp(-self.max_shift, self.max_shift);
             }
-            // Keep the sub-boxes a reach wide, walking up then down.
+            // Keep the sub-boxes a reach wide, walking up then down. Two
+            // ranks along a periodic axis face each other through both
+            // faces, so there each must stay two reaches wide: a particle
+            // is then within reach of one face of the other's sub-box only
+            // (its one ghost image is the right one).
+            let least = if n == 2 && self.periodic[a] { 2.0 * self.reach } else { self.reach };
             for k in 1..n {
-                self.cuts[a][k] = self.cuts[a][k].max(self.cuts[a][k - 1] + self.reach);
+                self.cuts[a][k] = self.cuts[a][k].max(self.cuts[a][k - 1] + least);
             }
             for k in (1..n).rev() {
-                self.cuts[a][k] = self.cuts[a][k].min(self.cuts[a][k + 1] - self.reach);
+                self.cuts[a][k] = self.cuts[a][k].min(self.cuts[a][k + 1] - least);
             }
         }
+        debug_assert!(self.check().is_ok(), "a rebalance broke the layout's rules: {:?}", self.check());
     }
 }
 
@@ -281,6 +287,23 @@ mod tests {
         assert!(err.contains("fewer ranks"), "{err}");
         let err = Layout::new(&domain(true), 2, 0.3, 0.2).expect_err("periodic too short");
         assert!(err.contains("periodic"), "{err}");
+    }
+
+    /// Two ranks along a periodic axis: however the particles crowd one
+    /// side, no sub-box gets narrower than two reaches, so a sub-box and
+    /// its ghost layers never meet through the periodic face.
+    #[test]
+    fn two_ranks_along_a_periodic_axis_stay_two_reaches_wide() {
+        let d = domain(true);
+        let mut layout = Layout::new(&d, 2, 0.1, 0.1).expect("splits");
+        let axis = if layout.counts[0] == 2 { 0 } else { 1 };
+        let mut h = [vec![0.0; layout.bins(0)], vec![0.0; layout.bins(1)]];
+        h[axis][..4].fill(1.0);
+        for _ in 0..40 {
+            layout.rebalance(&h);
+            assert!(layout.check().is_ok(), "{:?}", layout.check());
+        }
+        assert!((layout.cuts[axis][1] - 0.2).abs() < 1e-12, "stops at two reaches: {}", layout.cuts[axis][1]);
     }
 
     #[test]

@@ -236,7 +236,12 @@ impl Simulation {
         let mut timer = StageTimer::start(self.steps);
         let mut drift = self.kick_drift(dt);
         timer.lap(Stage::Integration);
-        self.agree_on_moves(&mut drift);
+        if self.agree_on_moves(&mut drift) {
+            // A state no longer finite somewhere: stop before a rebuild
+            // would move the particle, or a migration misplace it.
+            let checked = self.check(&drift, &ContactStats::none(), dt);
+            self.agree_on_step(&mut drift, &mut ContactStats::none(), checked)?;
+        }
         let moved = self.update_neighbors(&drift);
         timer.lap(Stage::NeighborSearch);
         let mut stats = self.contact_forces(dt, &drift, moved);
@@ -265,13 +270,14 @@ impl Simulation {
     }
 
     /// On several ranks: the largest move since the last rebuild over
-    /// every rank, so that all of them rebuild together.
-    fn agree_on_moves(&mut self, drift: &mut DriftReport) {
-        if let Some(ranks) = &self.ranks {
-            let mut moved = [drift.max_moved];
-            ranks.comm.max(&mut moved);
-            drift.max_moved = moved[0];
-        }
+    /// every rank, so that all of them rebuild together. Returns whether
+    /// some rank's state is no longer finite.
+    fn agree_on_moves(&mut self, drift: &mut DriftReport) -> bool {
+        let Some(ranks) = &self.ranks else { return drift.non_finite.is_some() };
+        let mut moved = [drift.max_moved, f64::from(u8::from(drift.non_finite.is_some()))];
+        ranks.comm.max(&mut moved);
+        drift.max_moved = moved[0];
+        moved[1] > 0.0
     }
 
     /// Stage 2: rebuilds the neighbour list once a particle has moved half a
@@ -550,7 +556,9 @@ impl Simulation {
         }
         self.time = fluid.next_exchange;
         let clock = Instant::now();
-        let par = if self.parallel { faer::Par::rayon(0) } else { faer::Par::Seq };
+        // On several ranks every rank's copy of the fluid must stay the same
+        // to the bit, so its solves take the sequential reductions.
+        let par = if self.parallel && self.ranks.is_none() { faer::Par::rayon(0) } else { faer::Par::Seq };
         held::update_held(&mut self.particles, &self.neighbors, &self.domain, &self.body.gravity, fluid);
         let ranks = self.ranks.as_deref();
         let sum = |field: &mut [f64]| {
