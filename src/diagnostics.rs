@@ -144,6 +144,17 @@ pub fn momentum_balance(sim: &Simulation) -> ([f64; 3], f64) {
     ([total.x, total.y, total.z], scale)
 }
 
+/// Measures the whole system now: on several ranks (a collective call)
+/// rank 0 gets every rank's part merged, the others their own part.
+pub fn measure_whole(sim: &Simulation) -> Snapshot {
+    let mine = measure(sim);
+    let Some(ranks) = sim.ranks() else { return mine };
+    match ranks.comm.gather(&mine.encode(&mine.wall_forces)) {
+        Some(parts) => mine.merge(&parts),
+        None => mine,
+    }
+}
+
 /// Measures the simulation now (on several ranks, this rank's part).
 pub fn measure(sim: &Simulation) -> Snapshot {
     let p = sim.particles();
@@ -154,7 +165,7 @@ pub fn measure(sim: &Simulation) -> Snapshot {
     let mut weight = 0.0;
     let mut momentum = [0.0; 3];
     // On several ranks, each measures its owned particles and the pairs
-    // it computes; `Simulation::observe` merges the parts.
+    // it computes; `measure_whole` merges the parts.
     for k in p.owned() {
         let g = sim.body().gravity[p.material[k] as usize];
         kinetic += 0.5 * p.mass[k] * p.velocity[k].norm_squared();

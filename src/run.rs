@@ -279,7 +279,7 @@ pub fn run_on(case: &Case, settings: &RunSettings, comm: Comm) -> Result<RunRepo
         Ok((lock, Outputs::create(&settings.out_dir, case, sim, settings.force)?))
     });
     let (lock, mut outputs) = agree_opened(&sim, opened, &settings.out_dir)?.unzip();
-    let recorded = sim.observe(|sim, measured| -> Result<Snapshot, OutputError> {
+    let recorded = sim.observe(diagnostics::measure_whole, |sim, measured| -> Result<Snapshot, OutputError> {
         if let Some(outputs) = &mut outputs {
             outputs.record(sim, measured)?;
         }
@@ -337,7 +337,7 @@ pub fn resume_on(
         Ok((lock, outputs))
     });
     let (lock, outputs) = agree_opened(&sim, opened, &settings.out_dir)?.unzip();
-    let last = sim.observe(|_, measured| measured.clone());
+    let last = sim.observe(diagnostics::measure_whole, |_, measured| measured.clone());
     let last = last.unwrap_or_else(|| diagnostics::measure(&sim));
     let mut history = RunHistory {
         overrides: case.overrides.clone(),
@@ -432,7 +432,7 @@ impl Runner<'_> {
     fn record(&mut self) -> Result<(), OutputError> {
         let t0 = Instant::now();
         let outputs = &mut self.outputs;
-        let seen = self.sim.observe(|sim, measured| -> Result<_, OutputError> {
+        let seen = self.sim.observe(diagnostics::measure_whole, |sim, measured| -> Result<_, OutputError> {
             if let Some(outputs) = outputs {
                 outputs.record(sim, measured)?;
             }
@@ -534,7 +534,7 @@ impl Runner<'_> {
             }
         };
         self.sim.synchronise();
-        if let Some(measured) = self.sim.observe(|_, measured| measured.clone()) {
+        if let Some(measured) = self.sim.observe(diagnostics::measure_whole, |_, measured| measured.clone()) {
             self.last = measured;
         }
         match self.close(started, &Outcome::Failed(blowup.to_string())) {

@@ -494,3 +494,50 @@ output_interval = 5.0e-4
     assert!((restitution - 0.5).abs() < 0.01, "one rank: restitution {restitution}");
     assert!(summary(&two)["ranks"]["rebalances"].as_u64().expect("rebalances") > 0, "the cut never moved");
 }
+
+/// The paper's column (`cases/column.toml`) cut along z on request
+/// (`run.ranks_along_z = 2`): its stack spans the cut, so pairs, the
+/// landing particles and their migration cross it. At t = 0.3 s, when the
+/// undamped stack has long come to rest on its drag, the ten equilibrium
+/// overlaps match the exact Hertz values within the verification's 1e-7
+/// (`contacts.csv`'s last rows).
+#[test]
+fn the_column_cut_along_z_on_two_ranks_rests_at_the_exact_overlaps() {
+    let dir = scratch("mpi", "column_z");
+    let case = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("cases").join("column.toml");
+    let out = dir.join("run");
+    let (case, folder) = (case.to_str().expect("path"), out.to_str().expect("path"));
+    let run = sedem_on(
+        2,
+        &[
+            "run",
+            case,
+            "--out",
+            folder,
+            "--quiet",
+            "--threads",
+            "1",
+            "--set",
+            "run.ranks_along_z=2",
+            "--set",
+            "run.end_time=0.3",
+        ],
+    );
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    assert_eq!(summary(&out)["ranks"]["grid"], serde_json::json!([1, 1, 2]));
+    let text = std::fs::read_to_string(out.join("contacts.csv")).expect("contacts.csv");
+    let rows: Vec<Vec<&str>> = text.lines().skip(1).map(|l| l.split(',').collect()).collect();
+    let last = rows.last().expect("contacts")[0];
+    let phys = sedem::verify::column::ColumnPhysics::paper();
+    let mut checked = 0;
+    for row in rows.iter().filter(|r| r[0] == last) {
+        let a: usize = row[1].parse().expect("id");
+        let k = if row[2].is_empty() || row[2] == "z_min" { 0 } else { a + 1 };
+        let exact = phys.equilibrium_overlap(k);
+        let overlap: f64 = row[3].parse().expect("overlap");
+        let error = (overlap / exact - 1.0).abs();
+        assert!(error < 1e-7, "contact {k}: overlap {overlap:e} against {exact:e}, off by {error:.3e}");
+        checked += 1;
+    }
+    assert_eq!(checked, 10, "the floor contact and nine pairs");
+}

@@ -615,6 +615,15 @@ pub struct RunSpec {
     /// overlap to 1e-9 of itself.
     #[serde(default)]
     pub position_precision: PositionPrecision,
+    /// On several MPI ranks, how many of them the box is cut into along z
+    /// (default 1: full columns, cut in x and y only). The ranks must be a
+    /// multiple of it.
+    #[serde(default = "default_ranks_along_z")]
+    pub ranks_along_z: usize,
+}
+
+fn default_ranks_along_z() -> usize {
+    1
 }
 
 /// `run.position_precision`: whether each centre carries a low-order part.

@@ -530,5 +530,12 @@ pub(super) fn validate(c: &CaseFile) -> Result<(), CaseError> {
             "give a small fraction such as 1e-5, or 0 to step to the end",
         ));
     }
+    if r.ranks_along_z == 0 {
+        return Err(CaseError::new(
+            "run.ranks_along_z",
+            "the ranks along z must be at least 1",
+            "give 1 (full columns, the default) or the number of layers of ranks along z",
+        ));
+    }
     Ok(())
 }

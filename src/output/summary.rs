@@ -62,6 +62,7 @@ fn ranks_summary(r: &Decomposition) -> serde_json::Value {
         "grid": r.layout.counts,
         "cuts_x_m": r.layout.cuts[0],
         "cuts_y_m": r.layout.cuts[1],
+        "cuts_z_m": r.layout.cuts[2],
         "imbalance_max_over_mean": {
             "last": r.imbalance.last,
             "max": r.imbalance.max,

@@ -1,7 +1,8 @@
-//! How the box is cut among the ranks: a tensor grid of `px * py`
-//! sub-boxes in x and y (full columns along z, so a settling bed keeps
-//! every rank's share as it forms), rank `ix + px * iy`, with the cuts
-//! shifted at neighbour rebuilds to even out the particle counts (as
+//! How the box is cut among the ranks: a tensor grid of `px * py * pz`
+//! sub-boxes, by default full columns along z (`pz = 1`, so a settling bed
+//! keeps every rank's share as it forms; a case may ask for cuts along z
+//! with `run.ranks_along_z`), rank `ix + px * (iy + py * iz)`, with the
+//! cuts shifted at neighbour rebuilds to even out the particle counts (as
 //! LAMMPS's `fix balance shift`).
 
 use crate::geometry::Vec3;
@@ -13,15 +14,15 @@ const BINS_PER_RANK: usize = 64;
 /// The cuts of the box among the ranks.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Layout {
-    /// Ranks along x and y.
-    pub counts: [usize; 2],
-    /// Along x and y: `counts[a] + 1` ascending cut positions from the box's
-    /// lower to its upper face, m.
-    pub cuts: [Vec<f64>; 2],
-    /// Whether x and y are periodic.
-    periodic: [bool; 2],
-    /// Box lengths along x and y, m.
-    lengths: [f64; 2],
+    /// Ranks along x, y and z.
+    pub counts: [usize; 3],
+    /// Along each axis: `counts[a] + 1` ascending cut positions from the
+    /// box's lower to its upper face, m.
+    pub cuts: [Vec<f64>; 3],
+    /// Whether x, y and z are periodic.
+    periodic: [bool; 3],
+    /// Box lengths, m.
+    lengths: [f64; 3],
     /// Ghost reach: the largest diameter plus the skin, m.
     reach: f64,
     /// The most a rebalance moves a cut, m: a particle then never lands
@@ -30,30 +31,32 @@ pub struct Layout {
 }
 
 impl Layout {
-    /// The even split of `domain` among `ranks` that cuts the least face
-    /// area and leaves every sub-box at least `reach` (m) wide, for
-    /// particles up to `max_diameter` (m). Errors name what to change.
-    pub fn new(domain: &Domain, ranks: usize, reach: f64, max_diameter: f64) -> Result<Layout, String> {
-        let lengths = [domain.lengths().x, domain.lengths().y];
+    /// The even split of `domain` among `ranks`, `along_z` of them along z,
+    /// that cuts the least face area and leaves every sub-box at least
+    /// `reach` (m) wide, for particles up to `max_diameter` (m). Errors name
+    /// what to change.
+    pub fn new(domain: &Domain, ranks: usize, along_z: usize, reach: f64, max_diameter: f64) -> Result<Layout, String> {
+        if along_z == 0 || !ranks.is_multiple_of(along_z) {
+            return Err(format!(
+                "{ranks} ranks cannot be cut {along_z} along z (run.ranks_along_z): run on a multiple of it"
+            ));
+        }
+        let lengths = [domain.lengths().x, domain.lengths().y, domain.lengths().z];
         let mut best: Option<(f64, Layout)> = None;
         let mut refusal = String::new();
-        for px in (1..=ranks).filter(|&px| ranks.is_multiple_of(px)) {
-            let counts = [px, ranks / px];
-            let cuts = [0, 1]
+        let across = ranks / along_z;
+        for px in (1..=across).filter(|&px| across.is_multiple_of(px)) {
+            let counts = [px, across / px, along_z];
+            let cuts = [0, 1, 2]
                 .map(|a| (0..=counts[a]).map(|k| domain.min[a] + lengths[a] * k as f64 / counts[a] as f64).collect());
-            let layout = Layout {
-                counts,
-                cuts,
-                periodic: [domain.periodic[0], domain.periodic[1]],
-                lengths,
-                reach,
-                max_shift: 0.5 * max_diameter,
-            };
+            let layout =
+                Layout { counts, cuts, periodic: domain.periodic, lengths, reach, max_shift: 0.5 * max_diameter };
             if let Err(why) = layout.check() {
                 refusal = why;
                 continue;
             }
-            let area = (counts[0] - 1) as f64 * lengths[1] + (counts[1] - 1) as f64 * lengths[0];
+            let face = |a: usize| (counts[a] - 1) as f64 * lengths[(a + 1) % 3] * lengths[(a + 2) % 3];
+            let area = face(0) + face(1) + face(2);
             if best.as_ref().is_none_or(|(a, _)| area < *a) {
                 best = Some((area, layout));
             }
@@ -61,22 +64,22 @@ impl Layout {
         best.map(|(_, l)| l).ok_or_else(|| {
             format!(
                 "the box cannot be split among {ranks} ranks: {refusal}. Run on fewer ranks (mpirun -n), \
-                 or widen the box in x or y"
+                 or widen the box along the cut axes"
             )
         })
     }
 
     /// Number of ranks.
     pub fn ranks(&self) -> usize {
-        self.counts[0] * self.counts[1]
+        self.counts[0] * self.counts[1] * self.counts[2]
     }
 
     /// Checks that each sub-box is at least a ghost reach wide, and that a
     /// periodic axis cut among ranks is long enough that a sub-box and its
     /// ghost layers on both sides do not meet through the periodic face.
     fn check(&self) -> Result<(), String> {
-        for a in 0..2 {
-            let name = ["x", "y"][a];
+        for a in 0..3 {
+            let name = ["x", "y", "z"][a];
             let widths: Vec<f64> = self.cuts[a].windows(2).map(|w| w[1] - w[0]).collect();
             let thinnest = widths.iter().copied().fold(f64::INFINITY, f64::min);
             if self.counts[a] > 1 && thinnest < self.reach {
@@ -111,12 +114,16 @@ impl Layout {
 
     /// The rank that owns a particle centred at `x`.
     pub fn owner(&self, x: &Vec3) -> usize {
-        self.index(0, x[0]) + self.counts[0] * self.index(1, x[1])
+        self.index(0, x[0]) + self.counts[0] * (self.index(1, x[1]) + self.counts[1] * self.index(2, x[2]))
     }
 
     /// Along axis `a`, the interval `[lo, hi)` of `rank`'s sub-box, m.
     fn interval(&self, rank: usize, a: usize) -> (f64, f64) {
-        let i = if a == 0 { rank % self.counts[0] } else { rank / self.counts[0] };
+        let i = match a {
+            0 => rank % self.counts[0],
+            1 => (rank / self.counts[0]) % self.counts[1],
+            _ => rank / (self.counts[0] * self.counts[1]),
+        };
         (self.cuts[a][i], self.cuts[a][i + 1])
     }
 
@@ -136,8 +143,8 @@ impl Layout {
     /// Whether a particle centred at `x` lies within the ghost reach of
     /// `rank`'s sub-box (it is then a ghost there unless it is owned there).
     pub fn near(&self, rank: usize, x: &Vec3) -> bool {
-        let (gx, gy) = (self.gap(rank, 0, x[0]), self.gap(rank, 1, x[1]));
-        gx * gx + gy * gy < self.reach * self.reach
+        let g: f64 = (0..3).map(|a| self.gap(rank, a, x[a]).powi(2)).sum();
+        g < self.reach * self.reach
     }
 
     /// The other ranks whose sub-boxes lie within a ghost reach of
@@ -152,10 +159,7 @@ impl Layout {
         };
         (0..self.ranks())
             .filter(|&s| s != rank)
-            .filter(|&s| {
-                let (dx, dy) = (apart(0, s), apart(1, s));
-                dx * dx + dy * dy < self.reach * self.reach
-            })
+            .filter(|&s| (0..3).map(|a| apart(a, s).powi(2)).sum::<f64>() < self.reach * self.reach)
             .collect()
     }
 
@@ -164,7 +168,7 @@ impl Layout {
     /// others): lower corner and lengths, m, and which of its axes wrap.
     pub fn region(&self, rank: usize, domain: &Domain) -> (Vec3, Vec3, [bool; 3]) {
         let (mut origin, mut lengths, mut periodic) = (domain.min, domain.lengths(), domain.periodic);
-        for a in 0..2 {
+        for a in 0..3 {
             if self.counts[a] > 1 {
                 let (lo, hi) = self.interval(rank, a);
                 origin[a] = lo - self.reach;
@@ -179,7 +183,7 @@ impl Layout {
     /// along the cut periodic axes: where it lies in that rank's region.
     pub fn local_image(&self, rank: usize, x: &Vec3) -> Vec3 {
         let mut y = *x;
-        for a in 0..2 {
+        for a in 0..3 {
             if self.counts[a] > 1 && self.periodic[a] {
                 let (lo, hi) = self.interval(rank, a);
                 let centre = 0.5 * (lo + hi);
@@ -208,7 +212,7 @@ impl Layout {
     /// particle counts `histogram[a]` (over [`Self::bins`] equal bins), each
     /// by at most `max_shift`, keeping every sub-box at least a reach wide.
     /// The same histograms give the same cuts on every rank.
-    pub fn rebalance(&mut self, histogram: &[Vec<f64>; 2]) {
+    pub fn rebalance(&mut self, histogram: &[Vec<f64>; 3]) {
         for (a, histogram) in histogram.iter().enumerate() {
             let n = self.counts[a];
             if n < 2 {
@@ -269,8 +273,8 @@ mod tests {
     #[test]
     fn four_ranks_cut_a_square_box_two_by_two_and_own_every_point_once() {
         let d = domain(true);
-        let layout = Layout::new(&d, 4, 0.1, 0.05).expect("splits");
-        assert_eq!(layout.counts, [2, 2]);
+        let layout = Layout::new(&d, 4, 1, 0.1, 0.05).expect("splits");
+        assert_eq!(layout.counts, [2, 2, 1]);
         assert_eq!(layout.owner(&Vec3::new(0.2, 0.7, 1.0)), 2);
         assert_eq!(layout.owner(&Vec3::new(1.2, -0.2, 1.0)), 2, "wrapped through both periodic faces to (0.2, 0.8)");
         assert_eq!(layout.neighbours(0), vec![1, 2, 3]);
@@ -281,12 +285,27 @@ mod tests {
         assert!((image.x - 1.02).abs() < 1e-15);
     }
 
+    /// Cut along z on request: 4 ranks of a 1 x 1 x 2 box, 2 along z,
+    /// numbered x fastest then y then z, the layers neighbours.
+    #[test]
+    fn cuts_along_z_come_when_a_case_asks() {
+        let layout = Layout::new(&domain(false), 4, 2, 0.1, 0.05).expect("splits");
+        assert_eq!(layout.counts[2], 2);
+        let top = layout.owner(&Vec3::new(0.1, 0.2, 1.9));
+        assert_eq!(top, 2, "the upper layer's first rank");
+        assert!(layout.neighbours(0).contains(&top));
+        let (_, lengths, periodic) = layout.region(0, &domain(false));
+        assert!((lengths.z - 1.2).abs() < 1e-12 && !periodic[2], "half the height and a reach above and below");
+    }
+
     #[test]
     fn a_split_thinner_than_the_cut_off_is_refused_with_the_fix() {
-        let err = Layout::new(&domain(false), 16, 0.3, 0.2).expect_err("too thin");
+        let err = Layout::new(&domain(false), 16, 1, 0.3, 0.2).expect_err("too thin");
         assert!(err.contains("fewer ranks"), "{err}");
-        let err = Layout::new(&domain(true), 2, 0.3, 0.2).expect_err("periodic too short");
+        let err = Layout::new(&domain(true), 2, 1, 0.3, 0.2).expect_err("periodic too short");
         assert!(err.contains("periodic"), "{err}");
+        let err = Layout::new(&domain(false), 4, 3, 0.1, 0.1).expect_err("not a multiple");
+        assert!(err.contains("run.ranks_along_z"), "{err}");
     }
 
     /// Two ranks along a periodic axis: however the particles crowd one
@@ -295,9 +314,9 @@ mod tests {
     #[test]
     fn two_ranks_along_a_periodic_axis_stay_two_reaches_wide() {
         let d = domain(true);
-        let mut layout = Layout::new(&d, 2, 0.1, 0.1).expect("splits");
+        let mut layout = Layout::new(&d, 2, 1, 0.1, 0.1).expect("splits");
         let axis = if layout.counts[0] == 2 { 0 } else { 1 };
-        let mut h = [vec![0.0; layout.bins(0)], vec![0.0; layout.bins(1)]];
+        let mut h = [0, 1, 2].map(|a| vec![0.0; layout.bins(a)]);
         h[axis][..4].fill(1.0);
         for _ in 0..40 {
             layout.rebalance(&h);
@@ -309,12 +328,12 @@ mod tests {
     #[test]
     fn rebalancing_moves_cuts_towards_the_count_quantiles_by_bounded_steps() {
         let d = domain(false);
-        let mut layout = Layout::new(&d, 2, 0.1, 0.1).expect("splits");
+        let mut layout = Layout::new(&d, 2, 1, 0.1, 0.1).expect("splits");
         let bins = layout.bins(layout.counts.iter().position(|&c| c == 2).expect("one cut axis"));
         let axis = if layout.counts[0] == 2 { 0 } else { 1 };
         // All the particles in the lowest quarter: the cut moves down by
         // half a diameter per rebalance until it stops at the quantile.
-        let mut h = [vec![0.0; layout.bins(0)], vec![0.0; layout.bins(1)]];
+        let mut h = [0, 1, 2].map(|a| vec![0.0; layout.bins(a)]);
         h[axis][..bins / 4].fill(1.0);
         let mut cut = layout.cuts[axis][1];
         for _ in 0..20 {

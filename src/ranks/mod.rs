@@ -83,17 +83,18 @@ pub struct AgreedTraffic {
 pub type Contacts = Vec<(u32, u32, ContactState)>;
 
 impl Decomposition {
-    /// The decomposition of `domain` among `comm`'s ranks for particles of
-    /// the run's `format`, with ghost reach `reach` (m) and largest
-    /// diameter `max_diameter` (m).
+    /// The decomposition of `domain` among `comm`'s ranks, `along_z` of
+    /// them along z, for particles of the run's `format`, with ghost reach
+    /// `reach` (m) and largest diameter `max_diameter` (m).
     pub fn new(
         comm: Comm,
         domain: &Domain,
+        along_z: usize,
         format: RecordFormat,
         reach: f64,
         max_diameter: f64,
     ) -> Result<Decomposition, String> {
-        let layout = Layout::new(domain, comm.size(), reach, max_diameter)?;
+        let layout = Layout::new(domain, comm.size(), along_z, reach, max_diameter)?;
         let partners = layout.neighbours(comm.rank());
         Ok(Decomposition {
             comm,
@@ -160,18 +161,16 @@ impl Decomposition {
         b.sum += ratio;
         b.rebuilds += 1;
         if ratio > REBALANCE_ABOVE {
-            let (bx, by) = (self.layout.bins(0), self.layout.bins(1));
-            let mut h = vec![0.0; bx + by];
+            let bins = [0, 1, 2].map(|a| self.layout.bins(a));
+            let first = [0, bins[0], bins[0] + bins[1]];
+            let mut h = vec![0.0; bins.iter().sum()];
             for x in &p.position {
-                if bx > 0 {
-                    h[self.layout.bin(0, x[0])] += 1.0;
-                }
-                if by > 0 {
-                    h[bx + self.layout.bin(1, x[1])] += 1.0;
+                for a in (0..3).filter(|&a| bins[a] > 0) {
+                    h[first[a] + self.layout.bin(a, x[a])] += 1.0;
                 }
             }
             self.comm.sum(&mut h);
-            let histogram = [h[..bx].to_vec(), h[bx..].to_vec()];
+            let histogram = [0, 1, 2].map(|a| h[first[a]..first[a] + bins[a]].to_vec());
             let before = self.layout.cuts.clone();
             self.layout.rebalance(&histogram);
             if self.layout.cuts != before {
@@ -493,8 +492,9 @@ impl Persist for Decomposition {
     fn save(&self, out: &mut Encoder) {
         out.section("ranks");
         out.value(self.comm.size() as u64);
-        out.values(&self.layout.cuts[0]);
-        out.values(&self.layout.cuts[1]);
+        for cuts in &self.layout.cuts {
+            out.values(cuts);
+        }
         let partners: Vec<u64> = self.partners.iter().map(|&p| p as u64).collect();
         out.values(&partners);
         for list in self.send.iter().chain(&self.receive) {
@@ -512,8 +512,8 @@ impl Persist for Decomposition {
         if input.value::<u64>()? as usize != self.comm.size() {
             return Err(StateError("the checkpoint was written on another number of ranks".into()));
         }
-        let cuts = [input.values::<f64>()?, input.values::<f64>()?];
-        if (0..2).any(|a| cuts[a].len() != self.layout.cuts[a].len()) {
+        let cuts = [input.values::<f64>()?, input.values::<f64>()?, input.values::<f64>()?];
+        if (0..3).any(|a| cuts[a].len() != self.layout.cuts[a].len()) {
             return Err(StateError("the stored cuts do not fit this decomposition".into()));
         }
         self.layout.cuts = cuts;

@@ -167,7 +167,8 @@ impl Simulation {
             RestDetector::new(body.drag && fluid.is_none(), case.file.run.rest_tolerance, figures.relaxation_range);
         let initial_count = particles.len();
         let ranks = if comm.size() > 1 {
-            let ranks = Decomposition::new(comm, &domain, particles.record_format(), d_max + skin, d_max)
+            let along_z = case.file.run.ranks_along_z;
+            let ranks = Decomposition::new(comm, &domain, along_z, particles.record_format(), d_max + skin, d_max)
                 .map_err(|why| CaseError::new("domain", why, "see the message"))?;
             ranks.keep_owned(&mut particles);
             Some(Box::new(ranks))
@@ -424,22 +425,22 @@ impl Simulation {
     }
 
     /// Calls `look` on the whole system, synchronised as by
-    /// [`Self::with_synchronised`], with its [`diagnostics`] snapshot: on
-    /// one rank the simulation itself; on several, every rank measures its
-    /// part and rank 0 calls `look` on itself with every rank's particles
-    /// in its place, sorted by id (the others return None).
-    pub fn observe<R>(&mut self, look: impl FnOnce(&Simulation, &crate::diagnostics::Snapshot) -> R) -> Option<R> {
+    /// [`Self::with_synchronised`], with what `measure` made of it: on one
+    /// rank the simulation itself; on several (a collective call), every
+    /// rank runs `measure` on its part and rank 0 calls `look` on itself
+    /// with every rank's particles in its place, sorted by id (the others
+    /// return None). `diagnostics::measure_whole` is the measure whose
+    /// parts rank 0 merges.
+    pub fn observe<M, R>(
+        &mut self,
+        measure: impl FnOnce(&Simulation) -> M,
+        look: impl FnOnce(&Simulation, &M) -> R,
+    ) -> Option<R> {
         let owed = self.integrator.owed_kick();
         let velocity = self.particles.velocity.clone();
         let spin = self.particles.angular_velocity.clone();
         self.integrator.settle_kick(&mut self.particles, self.parallel);
-        let mut measured = crate::diagnostics::measure(self);
-        if let Some(ranks) = &self.ranks {
-            let parts = ranks.comm.gather(&measured.encode(&measured.wall_forces));
-            if let Some(parts) = parts {
-                measured = measured.merge(&parts);
-            }
-        }
+        let measured = measure(self);
         let seen = self.as_gathered(|sim| look(sim, &measured));
         if owed != 0.0 {
             self.particles.velocity = velocity;

@@ -4,7 +4,7 @@
 use super::{Check, Table, edit};
 use crate::case::{Case, CaseError};
 use crate::contact::normal;
-use crate::diagnostics::Snapshot;
+use crate::diagnostics::{self, Snapshot};
 use crate::ranks::Comm;
 use crate::simulation::{Blowup, RunOptions, Simulation};
 use std::time::{Duration, Instant};
@@ -144,7 +144,7 @@ pub fn run_column_on(dt: Option<f64>, comm: Comm) -> Result<Option<ColumnRun>, V
     let started = Instant::now();
     sim.advance_to(case.file.run.end_time)?;
     let wall = started.elapsed();
-    Ok(sim.observe(|sim, snap| column_checks(sim, snap, dt, wall)))
+    Ok(sim.observe(diagnostics::measure_whole, |sim, snap| column_checks(sim, snap, dt, wall)))
 }
 
 /// The checks of the column `sim` has run, measured as `snap`.
