@@ -475,7 +475,7 @@ impl Runner<'_> {
         // On several ranks rank 0 writes every rank's state into one file.
         let state = checkpoint::encode_state(&self.sim);
         let states = match self.sim.ranks() {
-            Some(ranks) => ranks.comm.gather_bytes(&state),
+            Some(ranks) => ranks.comm.gather(&state),
             None => Some(vec![state]),
         };
         let Some(states) = states else { return Ok(()) };

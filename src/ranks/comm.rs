@@ -3,6 +3,7 @@
 //! run was started by `mpirun` and as no-ops on one rank. Every message is
 //! a vector of `f64`; ids and counts travel as exact integers in them.
 
+use mpi::datatype::Equivalence;
 use mpi::topology::SimpleCommunicator;
 use mpi::traits::*;
 use std::cell::Cell;
@@ -152,7 +153,7 @@ impl Comm {
     }
 
     /// Every rank's `data`, on rank 0 (None elsewhere).
-    pub fn gather(&self, data: &[f64]) -> Option<Vec<Vec<f64>>> {
+    pub fn gather<T: Equivalence + Copy + Default>(&self, data: &[T]) -> Option<Vec<Vec<T>>> {
         let Some(world) = &self.world else { return Some(vec![data.to_vec()]) };
         let root = world.process_at_rank(0);
         let count = data.len() as i32;
@@ -160,7 +161,7 @@ impl Comm {
             let mut counts = vec![0i32; self.size];
             root.gather_into_root(&count, &mut counts[..]);
             let displs: Vec<i32> = counts.iter().scan(0, |at, &c| Some(std::mem::replace(at, *at + c))).collect();
-            let mut all = vec![0.0f64; counts.iter().sum::<i32>() as usize];
+            let mut all = vec![T::default(); counts.iter().sum::<i32>() as usize];
             {
                 let mut partition = mpi::datatype::PartitionMut::new(&mut all[..], &counts[..], &displs[..]);
                 root.gather_varcount_into_root(data, &mut partition);
@@ -183,43 +184,7 @@ impl Comm {
         root.broadcast_into(&mut data[..]);
     }
 
-    /// Every rank's bytes, on rank 0 (None elsewhere).
-    pub fn gather_bytes(&self, bytes: &[u8]) -> Option<Vec<Vec<u8>>> {
-        let Some(world) = &self.world else { return Some(vec![bytes.to_vec()]) };
-        let root = world.process_at_rank(0);
-        let count = bytes.len() as i32;
-        if self.rank == 0 {
-            let mut counts = vec![0i32; self.size];
-            root.gather_into_root(&count, &mut counts[..]);
-            let displs: Vec<i32> = counts.iter().scan(0, |at, &c| Some(std::mem::replace(at, *at + c))).collect();
-            let mut all = vec![0u8; counts.iter().sum::<i32>() as usize];
-            {
-                let mut partition = mpi::datatype::PartitionMut::new(&mut all[..], &counts[..], &displs[..]);
-                root.gather_varcount_into_root(bytes, &mut partition);
-            }
-            Some(displs.iter().zip(&counts).map(|(&d, &c)| all[d as usize..(d + c) as usize].to_vec()).collect())
-        } else {
-            root.gather_into(&count);
-            root.gather_varcount_into(bytes);
-            None
-        }
-    }
-
-    /// Rank 0 hands `parts[k]` to rank k; every rank returns its own part.
-    pub fn scatter_bytes(&self, parts: Option<Vec<Vec<u8>>>) -> Vec<u8> {
-        let Some(world) = &self.world else { return parts.and_then(|p| p.into_iter().next()).unwrap_or_default() };
-        if self.rank == 0 {
-            let parts = parts.unwrap_or_default();
-            for (k, part) in parts.iter().enumerate().skip(1) {
-                world.process_at_rank(k as i32).send_with_tag(&part[..], EXCHANGE + 1);
-            }
-            parts.into_iter().next().unwrap_or_default()
-        } else {
-            world.process_at_rank(0).receive_vec_with_tag::<u8>(EXCHANGE + 1).0
-        }
-    }
-
-    /// Rank 0's text, on every rank.
+    /// Rank `root_rank`'s text, on every rank.
     pub fn broadcast_text(&self, text: &mut String, root_rank: usize) {
         let Some(world) = &self.world else { return };
         let root = world.process_at_rank(root_rank as i32);
@@ -229,13 +194,6 @@ impl Comm {
         bytes.resize(count as usize, 0);
         root.broadcast_into(&mut bytes[..]);
         *text = String::from_utf8_lossy(&bytes).into_owned();
-    }
-
-    /// The smallest of the ranks' values.
-    pub fn min_index(&self, value: usize) -> usize {
-        let mut v = [-(value as f64)];
-        self.max(&mut v);
-        (-v[0]) as usize
     }
 
     /// Stops every rank at once with `code` (a rank that failed alone).
